@@ -1,0 +1,34 @@
+"""The passive reference suspension: a linear viscous damper F = c v (paper section 5.2)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from regen_mj.control import Observation
+from regen_mj.params import ParameterError
+
+
+class PassiveDamper:
+    """Ideal linear damper of coefficient ``damping`` [N s/m]; scalar or one per simulation."""
+
+    output = "force"
+
+    def __init__(self, damping: float | np.ndarray = 1500.0):
+        c = np.asarray(damping, dtype=float)
+        if not np.all(np.isfinite(c)) or np.any(c < 0):
+            raise ParameterError(f"damping = {damping!r} N s/m: accepted range is >= 0 and finite")
+        self.damping = c
+
+    def reset(self, nsim: int, dt: float) -> None:
+        if self.damping.ndim and self.damping.shape != (nsim,):
+            raise ParameterError(f"damping has shape {self.damping.shape}; need a scalar or ({nsim},)")
+
+    def __call__(self, observation: Observation) -> np.ndarray:
+        return self.damping * observation.suspension_velocity
+
+    def describe(self) -> dict[str, Any]:
+        c = self.damping
+        return {"controller": "passive", "damping": float(c) if c.ndim == 0 else c.tolist()}

@@ -1,0 +1,297 @@
+"""Exact theory of the linear quarter car: the reference the simulator is checked against.
+
+Everything here is computed from the same `QuarterCarParams` and `RoadSpec` the simulator uses,
+without simulating: the paper's state space (Wei et al. 2025, eq. 14-15), the closed-loop passive
+car driven by the filtered-white-noise road (eq. 23), its exact stationary RMS responses from the
+Lyapunov equation, the Zuo and Zhang road-input power invariant, and the undamped modes.
+
+Sign conventions (DESIGN.md): ``ms zs'' = -Ks (zs - zt) - F`` and
+``mt zt'' = Ks (zs - zt) - Kt (zt - zr) + F`` with F the damper force, ``v = zs' - zt'``; a passive
+damper is ``F = c v``. SWS = zs - zt, DTL = Kt (zt - zr), SMA = zs''.
+
+Road: ``zr' = -2 pi n1 u zr + sqrt(q_t) w(t)`` with w unit white noise and
+``q_t = road.velocity_noise_intensity(u)`` (ISO 8608 one-sided convention, or twice that for the
+paper's printed filter; see `regen_mj.road`). With n1 = 0 the road velocity zr' itself is white.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .params import ParameterError, QuarterCarParams
+from .road import RoadSpec
+
+OUTPUTS = ("sma", "sws", "dtl", "velocity")
+"""Order of the output rows of `AugmentedSystem.C`."""
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array = np.array(array, dtype=float)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class StateSpace:
+    """The paper's open-loop quarter car, eq. 14-15: ``X' = A X + B U + G w``, ``Y = C X + D U``.
+
+    X = [zs', zt', zs - zt, zt - zr] (shape 4), U = F [N] (shape 1), w = zr' [m/s] (shape 1),
+    Y = [zs'' [m/s^2], zs - zt [m], zt - zr [m]] (shape 3). The arrays are read-only.
+
+    Attributes
+    ----------
+    A : (4, 4) ndarray
+    B : (4, 1) ndarray
+    C : (3, 4) ndarray
+    D : (3, 1) ndarray
+    G : (4, 1) ndarray
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    G: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class AugmentedSystem:
+    """The closed-loop passive car with its road: ``x' = A x + G xi``, ``y = C x``.
+
+    xi is unit-intensity white noise (E[xi(t) xi(s)] = delta(t - s)); G already carries
+    sqrt(q_t). States: [zs', zt', zs - zt, zt - zr] and, when n1 > 0, the road height zr as a
+    fifth state. Output rows of C, in the order of `OUTPUTS`: SMA [m/s^2], SWS [m], DTL [N],
+    relative velocity v [m/s]. None of them feeds the noise through directly.
+
+    Attributes
+    ----------
+    A : (n, n) ndarray, n = 4 (n1 = 0) or 5 (n1 > 0)
+    G : (n, 1) ndarray
+    C : (4, n) ndarray
+    """
+
+    A: np.ndarray
+    G: np.ndarray
+    C: np.ndarray
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+
+@dataclass(frozen=True)
+class StationaryResult:
+    """Exact stationary statistics of the linear passive quarter car on a random road."""
+
+    sma_rms: float  # sprung-mass acceleration [m/s^2]
+    dtl_rms: float  # dynamic tire load Kt (zt - zr) [N]
+    sws_rms: float  # suspension deflection zs - zt [m]
+    velocity_rms: float  # relative velocity zs' - zt' [m/s]
+    power_dissipated_mean: float  # c E[v^2] [W]
+
+
+def _check_damping(damping: float) -> float:
+    if not (isinstance(damping, numbers.Real) and math.isfinite(damping) and damping >= 0):
+        raise ParameterError(
+            f"damping = {damping!r}: accepted range is a finite number >= 0 [N s/m]"
+        )
+    return float(damping)
+
+
+def _check_speed(speed: float) -> float:
+    if not (isinstance(speed, numbers.Real) and math.isfinite(speed) and speed > 0):
+        raise ParameterError(f"speed = {speed!r}: accepted range is a finite number > 0 [m/s]")
+    return float(speed)
+
+
+def state_space(car: QuarterCarParams) -> StateSpace:
+    """The paper's matrices (eq. 15), signs derived from the equations of motion above.
+
+    The printed matrices in the paper's text lost their minus signs; these are
+    ``A = [[0, 0, -Ks/ms, 0], [0, 0, Ks/mt, -Kt/mt], [1, -1, 0, 0], [0, 1, 0, 0]]``,
+    ``B = [-1/ms, 1/mt, 0, 0]^T``, ``G = [0, 0, 0, -1]^T``,
+    ``C = [[0, 0, -Ks/ms, 0], [0, 0, 1, 0], [0, 0, 0, 1]]``, ``D = [-1/ms, 0, 0]^T``.
+    """
+    ms, mt = car.sprung_mass, car.unsprung_mass
+    ks, kt = car.spring_stiffness, car.tire_stiffness
+    a = [
+        [0.0, 0.0, -ks / ms, 0.0],
+        [0.0, 0.0, ks / mt, -kt / mt],
+        [1.0, -1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+    ]
+    b = [[-1.0 / ms], [1.0 / mt], [0.0], [0.0]]
+    g = [[0.0], [0.0], [0.0], [-1.0]]
+    c = [[0.0, 0.0, -ks / ms, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    d = [[-1.0 / ms], [0.0], [0.0]]
+    return StateSpace(A=_frozen(a), B=_frozen(b), C=_frozen(c), D=_frozen(d), G=_frozen(g))
+
+
+def road_augmented(
+    car: QuarterCarParams, damping: float, road: RoadSpec, speed: float
+) -> AugmentedSystem:
+    """Close the loop with a passive damper ``U = c (X1 - X2)`` and append the road filter.
+
+    Parameters
+    ----------
+    car : QuarterCarParams
+    damping : float
+        c [N s/m], >= 0.
+    road : RoadSpec
+        Its class, convention and cutoff n1 [1/m] set the filter.
+    speed : float
+        u [m/s], > 0.
+
+    Returns
+    -------
+    AugmentedSystem
+        For n1 > 0: 5 states, the road height zr obeying ``zr' = -2 pi n1 u zr + sqrt(q_t) xi``,
+        so ``(zt - zr)' = zt' + 2 pi n1 u zr - sqrt(q_t) xi``. For n1 = 0: the 4 states of the
+        paper with ``w = zr' = sqrt(q_t) xi``.
+    """
+    c = _check_damping(damping)
+    u = _check_speed(speed)
+    ss = state_space(car)
+    relative_velocity = np.array([[1.0, -1.0, 0.0, 0.0]])  # v = X1 - X2
+    gain = c * relative_velocity  # U = c v
+    a_cl = ss.A + ss.B @ gain
+    c_out = np.vstack([
+        ss.C[0] + ss.D[0] @ gain,  # SMA
+        ss.C[1],  # SWS
+        car.tire_stiffness * ss.C[2],  # DTL
+        relative_velocity[0],  # v
+    ])
+    sqrt_q = math.sqrt(road.velocity_noise_intensity(u))
+    alpha = 2.0 * math.pi * road.cutoff_spatial_frequency * u
+    if alpha == 0.0:
+        return AugmentedSystem(A=_frozen(a_cl), G=_frozen(ss.G * sqrt_q), C=_frozen(c_out))
+    a_aug = np.zeros((5, 5))
+    a_aug[:4, :4] = a_cl
+    a_aug[:4, 4:] = ss.G * -alpha  # w = zr' = -alpha zr + ...
+    a_aug[4, 4] = -alpha
+    g_aug = np.vstack([ss.G, [[1.0]]]) * sqrt_q
+    c_aug = np.hstack([c_out, np.zeros((4, 1))])
+    return AugmentedSystem(A=_frozen(a_aug), G=_frozen(g_aug), C=_frozen(c_aug))
+
+
+def stationary_covariance(
+    car: QuarterCarParams, damping: float, road: RoadSpec, speed: float
+) -> np.ndarray:
+    """Stationary state covariance P of `road_augmented`: ``A P + P A^T + G G^T = 0``.
+
+    Returns an (n, n) ndarray. Raises ParameterError for damping = 0: an undamped quarter car
+    (the tire is a lossless spring) has purely imaginary poles, so its response to a random road
+    grows without bound whatever n1 is, and no stationary state exists.
+    """
+    return _solve(car, damping, road, speed)[1]
+
+
+def _solve(
+    car: QuarterCarParams, damping: float, road: RoadSpec, speed: float
+) -> tuple[AugmentedSystem, np.ndarray]:
+    if _check_damping(damping) == 0.0:
+        raise ParameterError(
+            "damping = 0: no stationary response exists; an undamped quarter car has purely "
+            "imaginary poles, so its variance on a random road grows without bound (with "
+            "n1 = 0 the road is even a random walk). Accepted range for stationary statistics "
+            "is damping > 0 [N s/m]"
+        )
+    system = road_augmented(car, damping, road, speed)
+    p = scipy.linalg.solve_continuous_lyapunov(system.A, -system.G @ system.G.T)
+    return system, 0.5 * (p + p.T)
+
+
+def stationary_rms(
+    car: QuarterCarParams, damping: float, road: RoadSpec, speed: float
+) -> StationaryResult:
+    """Exact stationary RMS of SMA, DTL, SWS and v, and the mean damper power, by Lyapunov.
+
+    Output variances are ``diag(C P C^T)`` with P from `stationary_covariance`; the mean
+    dissipated power is ``c E[v^2]`` [W].
+    """
+    system, p = _solve(car, damping, road, speed)
+    var = np.einsum("ij,jk,ik->i", system.C, p, system.C)
+    rms = dict(zip(OUTPUTS, np.sqrt(var).tolist()))
+    return StationaryResult(
+        sma_rms=rms["sma"],
+        dtl_rms=rms["dtl"],
+        sws_rms=rms["sws"],
+        velocity_rms=rms["velocity"],
+        power_dissipated_mean=float(damping) * rms["velocity"] ** 2,
+    )
+
+
+def road_input_power(car: QuarterCarParams, road: RoadSpec, speed: float) -> float:
+    """Mean power [W] a quarter car draws from a road whose vertical velocity is white noise.
+
+    ``P = Kt q_t / 2 = pi^2 Kt Gd(n0) n0^2 u`` (ISO 8608 one-sided convention; times
+    ``road.convention_factor`` for the paper's literal filter). Zuo and Zhang's invariant.
+
+    Why it holds: the car's mechanical energy
+    ``E = ms zs'^2/2 + mt zt'^2/2 + Ks (zs - zt)^2/2 + Kt (zt - zr)^2/2`` changes as
+    ``dE = -F v dt - Kt (zt - zr) dzr + (Kt/2) q_t dt``. With ``dzr = sqrt(q_t) dW`` the middle term
+    is an Ito integral of a non-anticipating integrand, so its mean is zero, and the last is the
+    Ito correction of the tire spring's quadratic energy, driven by the road's Brownian motion. In
+    a stationary state E[dE] = 0, so ``E[F v] = Kt q_t / 2`` whatever the damper law (linear,
+    nonlinear, semi-active, any damping value) and whatever the masses and suspension spring. Only
+    the tire stiffness and the road matter.
+
+    It is exact only for n1 = 0. With a low cutoff n1 > 0 the road velocity is no longer white
+    (``zr' = -2 pi n1 u zr + sqrt(q_t) xi``), the extra term ``2 pi n1 u Kt E[(zt - zr) zr]`` no
+    longer averages to zero, and the dissipated power differs slightly (by well under 1 % on the
+    paper's car with n1 = 0.01 /m). This function ignores ``road.cutoff_spatial_frequency``.
+    """
+    u = _check_speed(speed)
+    return 0.5 * car.tire_stiffness * road.velocity_noise_intensity(u)
+
+
+def mass_matrix(car: QuarterCarParams) -> np.ndarray:
+    """M [kg], (2, 2), coordinates [zs, zt]: diag(ms, mt)."""
+    return np.diag([car.sprung_mass, car.unsprung_mass])
+
+
+def stiffness_matrix(car: QuarterCarParams) -> np.ndarray:
+    """K [N/m], (2, 2), coordinates [zs, zt]: [[Ks, -Ks], [-Ks, Ks + Kt]]."""
+    ks, kt = car.spring_stiffness, car.tire_stiffness
+    return np.array([[ks, -ks], [-ks, ks + kt]])
+
+
+def modal_frequencies(car: QuarterCarParams) -> np.ndarray:
+    """Undamped natural frequencies [Hz], ascending, shape (2,): body (sprung) and wheel hop.
+
+    From the generalised eigenproblem ``K phi = omega^2 M phi``.
+    """
+    omega2 = scipy.linalg.eigh(stiffness_matrix(car), mass_matrix(car), eigvals_only=True)
+    return np.sqrt(omega2) / (2.0 * math.pi)
+
+
+def analytic_report(
+    car: QuarterCarParams,
+    damping: float,
+    road: RoadSpec,
+    speed: float,
+    modes: bool = False,
+) -> dict[str, float | list[float]]:
+    """JSON-ready summary: the stationary RMS values, mean damper power, road input power.
+
+    Keys: ``sma_rms`` [m/s^2], ``dtl_rms`` [N], ``sws_rms`` [m], ``velocity_rms`` [m/s],
+    ``power_dissipated_mean`` [W], ``road_input_power`` [W] (the n1 = 0 invariant) and, with
+    ``modes=True``, ``modes_hz`` (list of the two undamped natural frequencies [Hz]).
+    """
+    result = stationary_rms(car, damping, road, speed)
+    report: dict[str, float | list[float]] = {
+        "sma_rms": result.sma_rms,
+        "dtl_rms": result.dtl_rms,
+        "sws_rms": result.sws_rms,
+        "velocity_rms": result.velocity_rms,
+        "power_dissipated_mean": result.power_dissipated_mean,
+        "road_input_power": road_input_power(car, road, speed),
+    }
+    if modes:
+        report["modes_hz"] = [float(f) for f in modal_frequencies(car)]
+    return report

@@ -1,0 +1,69 @@
+"""What a controller sees and returns, and how controllers are found by name.
+
+A controller is any object with an ``output`` attribute ("current" or "force"), a
+``reset(nsim, dt)`` method and ``__call__(observation) -> (nsim,) array``:
+
+* ``output = "current"``: the MR excitation current I [A] of the ELEMRD (the real control input);
+  the engine clips it to [0, I_max] and applies the ELEMRD law.
+* ``output = "force"``: an ideal strut force F [N] applied as is (the passive reference damper);
+  no ELEMRD, so no regenerated power.
+
+Controllers live in the ``controllers`` package (which depends on regen_mj, never the reverse)
+and are registered under the entry-point group ``regen_mj.controllers`` in pyproject.toml, so the
+CLI and the batch engine find them by name without importing them here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import metadata
+from typing import Any, Protocol
+
+import numpy as np
+
+from .params import ParameterError
+
+ENTRY_POINT_GROUP = "regen_mj.controllers"
+
+
+@dataclass
+class Observation:
+    """Live (nsim,) views of the state at the current step; read them, do not keep them.
+
+    Measurable: what sensors on a car give. Privileged: what only a simulator knows, for
+    full-state controllers (kept apart so a policy's inputs are explicit).
+    """
+
+    time: float  # [s]
+    suspension_deflection: np.ndarray  # zs - zt from static equilibrium [m]
+    suspension_velocity: np.ndarray  # v = zs' - zt' [m/s]
+    body_velocity: np.ndarray  # zs' [m/s]
+    wheel_velocity: np.ndarray  # zt' [m/s]
+    body_acceleration: np.ndarray  # zs'' of the previous step [m/s^2]
+    tire_deflection: np.ndarray  # privileged: zt - zr [m]
+    road_height: np.ndarray  # privileged: zr under the contact patch [m]
+
+
+class Controller(Protocol):
+    output: str  # "current" or "force"
+
+    def reset(self, nsim: int, dt: float) -> None: ...
+
+    def __call__(self, observation: Observation) -> np.ndarray: ...
+
+    def describe(self) -> dict[str, Any]: ...
+
+
+def controller_names() -> list[str]:
+    """Names registered under the ``regen_mj.controllers`` entry-point group."""
+    return sorted(ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP))
+
+
+def make_controller(name: str, **kwargs: Any) -> Controller:
+    """Instantiate the controller registered as ``name`` with keyword options."""
+    found = [ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
+    if not found:
+        raise ParameterError(
+            f"controller {name!r}: accepted are {', '.join(controller_names()) or '(none installed)'}"
+        )
+    return found[0].load()(**kwargs)

@@ -1,0 +1,88 @@
+"""Suspension metrics: RMS and peaks over a run (streamed), the paper's score psi, Welch PSDs.
+
+Definitions (paper section 4.4, DESIGN.md conventions): SMA = zs''; DTL = Kt (zt - zr) about
+static equilibrium; SWS = zs - zt; regenerated power = i^2 Ra (into the load); dissipated power
+= F v summed over every damper part. RMS figures skip the warm-up window of the run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+METRIC_KEYS = (
+    "sma_rms",  # sprung-mass acceleration RMS [m/s^2]
+    "dtl_rms",  # dynamic tire load RMS, Kt (zt - zr) [N]
+    "sws_rms",  # suspension working space RMS, zs - zt [m]
+    "sws_peak",  # max |zs - zt| [m]
+    "power_dissipated_mean",  # mean F v over all damper parts [W]
+    "power_regen_mean",  # mean i^2 Ra [W]
+    "power_regen_rms",  # [W]
+    "power_regen_peak",  # [W]
+    "force_mr_rms",  # adjustable MR force Fa RMS [N]
+    "force_em_rms",  # electromagnetic force Fe RMS [N]
+    "power_coil_mean",  # MR excitation power I^2 R_coil [W]
+)
+
+
+class MetricAccumulator:
+    """Running sums over t >= warmup, per simulation."""
+
+    def __init__(self, nsim: int):
+        self.n = 0
+        self.sums = {k: np.zeros(nsim) for k in (
+            "sma2", "dtl2", "sws2", "pdis", "preg", "preg2", "fa2", "fe2", "pcoil")}
+        self.peaks = {k: np.zeros(nsim) for k in ("sws", "preg")}
+
+    def add(self, s: dict[str, np.ndarray]) -> None:
+        if len(s["force"]) == 0:
+            return
+        self.n += len(s["force"])
+        sums, peaks = self.sums, self.peaks
+        sums["sma2"] += np.sum(np.square(s["body_acceleration"]), axis=0)
+        sums["dtl2"] += np.sum(np.square(s["dynamic_tire_load"]), axis=0)
+        sums["sws2"] += np.sum(np.square(s["suspension_deflection"]), axis=0)
+        sums["pdis"] += np.sum(s["force"] * s["suspension_velocity"], axis=0)
+        sums["preg"] += np.sum(s["power_load"], axis=0)
+        sums["preg2"] += np.sum(np.square(s["power_load"]), axis=0)
+        sums["fa2"] += np.sum(np.square(s["force_mr"]), axis=0)
+        sums["fe2"] += np.sum(np.square(s["force_em"]), axis=0)
+        sums["pcoil"] += np.sum(s["power_coil"], axis=0)
+        np.maximum(peaks["sws"], np.max(np.abs(s["suspension_deflection"]), axis=0), out=peaks["sws"])
+        np.maximum(peaks["preg"], np.max(s["power_load"], axis=0), out=peaks["preg"])
+
+    def result(self) -> dict[str, np.ndarray]:
+        n, s = max(self.n, 1), self.sums
+        return {
+            "sma_rms": np.sqrt(s["sma2"] / n),
+            "dtl_rms": np.sqrt(s["dtl2"] / n),
+            "sws_rms": np.sqrt(s["sws2"] / n),
+            "sws_peak": self.peaks["sws"].copy(),
+            "power_dissipated_mean": s["pdis"] / n,
+            "power_regen_mean": s["preg"] / n,
+            "power_regen_rms": np.sqrt(s["preg2"] / n),
+            "power_regen_peak": self.peaks["preg"].copy(),
+            "force_mr_rms": np.sqrt(s["fa2"] / n),
+            "force_em_rms": np.sqrt(s["fe2"] / n),
+            "power_coil_mean": s["pcoil"] / n,
+        }
+
+
+def psi(
+    sma_rms: float | np.ndarray,
+    dtl_rms: float | np.ndarray,
+    sma_rms_passive: float,
+    dtl_rms_passive: float,
+    comfort_weight: float = 0.65,
+) -> np.ndarray:
+    """The paper's score psi = w (BA_p - BA)/BA_p + (1 - w) (DTL_p - DTL)/DTL_p (section 5.2)."""
+    comfort = (sma_rms_passive - np.asarray(sma_rms)) / sma_rms_passive
+    handling = (dtl_rms_passive - np.asarray(dtl_rms)) / dtl_rms_passive
+    return comfort_weight * comfort + (1.0 - comfort_weight) * handling
+
+
+def welch_psd(values: np.ndarray, dt: float, segment_seconds: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided PSD of a signal sampled every ``dt`` [s]: (frequency [Hz], PSD [unit^2/Hz])."""
+    values = np.asarray(values, dtype=float)
+    nperseg = min(len(values), max(16, int(round(segment_seconds / dt))))
+    return signal.welch(values, fs=1.0 / dt, nperseg=nperseg, detrend="constant")

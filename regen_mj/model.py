@@ -1,0 +1,180 @@
+"""Compile the MJCF quarter car from its template and the parameter dataclasses.
+
+`build_quarter_car` reads ``models/quarter_car.xml`` into an `mujoco.MjSpec`, writes every
+physical number from `VehicleParams` (so the numbers live in one place), sizes the road
+heightfield from a `RoadProfile`, and returns a `QuarterCarModel`: the compiled model plus the
+indices of the named elements the rest of the code uses, looked up once by name.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .params import GRAVITY, ParameterError, VehicleParams
+from .road import RoadProfile, hfield_data
+
+STATIC_KEYFRAME = "static_equilibrium"
+ROAD_HALF_WIDTH = 1.0  # hfield half width across the lane [m]; visual only
+
+# A timestep is accepted when the fastest undamped mode gets at least this many steps per period:
+# semi-implicit Euler then shifts that mode's frequency by (omega dt)^2 / 24 < 0.07 %.
+MIN_STEPS_PER_PERIOD = 50
+
+
+def model_path(name: str = "quarter_car.xml") -> Path:
+    """Path of a shipped MJCF file (installed package data, or models/ in a source checkout)."""
+    try:
+        candidate = Path(str(resources.files("regen_mj.models").joinpath(name)))
+        if candidate.is_file():
+            return candidate
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parent.parent / "models" / name
+
+
+def max_timestep(vehicle: VehicleParams) -> float:
+    """Largest accepted physics timestep [s] for this vehicle (see MIN_STEPS_PER_PERIOD)."""
+    car = vehicle.car
+    # Upper bound of the highest natural frequency: the wheel-hop mode sqrt((Ks + Kt)/mt).
+    omega = math.sqrt((car.spring_stiffness + car.tire_stiffness) / car.unsprung_mass)
+    return 2.0 * math.pi / omega / MIN_STEPS_PER_PERIOD
+
+
+def check_timestep(dt: float, vehicle: VehicleParams) -> None:
+    """Raise ParameterError unless 0 < dt <= max_timestep(vehicle)."""
+    limit = max_timestep(vehicle)
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= limit):
+        omega = 2.0 * math.pi / limit / MIN_STEPS_PER_PERIOD
+        raise ParameterError(
+            f"timestep dt = {dt!r} s: accepted range is 0 < dt <= {limit:.4g} s "
+            f"({MIN_STEPS_PER_PERIOD} steps per period of the {omega / (2 * math.pi):.1f} Hz "
+            "wheel-hop mode)"
+        )
+
+
+@dataclass(frozen=True)
+class QuarterCarModel:
+    """A compiled quarter car and the indices of its named elements."""
+
+    model: mujoco.MjModel
+    vehicle: VehicleParams
+    heave_qpos: int  # qpos address of joint "heave" (zs)
+    suspension_qpos: int  # qpos address of joint "suspension" (zs - zt)
+    heave_dof: int
+    suspension_dof: int
+    elemrd_actuator: int  # ctrl index of actuator "elemrd": F [N]
+    tire_actuator: int  # ctrl index of actuator "tire": road height under the patch [m]
+    carrier_mocap: int  # mocap index of body "carrier"
+    keyframe: int  # index of keyframe "static_equilibrium"
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+
+def _lookup(model: mujoco.MjModel, objtype: mujoco.mjtObj, name: str) -> int:
+    index = mujoco.mj_name2id(model, objtype, name)
+    if index < 0:
+        raise ParameterError(f"model has no {objtype.name[6:].lower()} named {name!r}")
+    return index
+
+
+def build_spec(vehicle: VehicleParams, timestep: float) -> mujoco.MjSpec:
+    """The template with the vehicle's numbers written in (uncompiled)."""
+    car = vehicle.car
+    spec = mujoco.MjSpec.from_file(str(model_path("quarter_car.xml")))
+    spec.option.timestep = timestep
+    spec.option.gravity = [0.0, 0.0, -GRAVITY]
+
+    body = spec.body("body")
+    wheel = spec.body("wheel")
+    body.mass = car.sprung_mass
+    wheel.mass = car.unsprung_mass
+
+    # Static equilibrium at qpos = 0: the tire carries (ms + mt) g at deflection (ms + mt) g / Kt,
+    # the suspension spring carries ms g at compression ms g / Ks (its springref).
+    wheel_centre = car.wheel_radius - car.static_tire_deflection
+    body.pos = [0.0, 0.0, wheel_centre + car.ride_height]
+    wheel.pos = [0.0, 0.0, -car.ride_height]
+    spec.site("contact_patch").pos = [0.0, 0.0, -car.wheel_radius]
+    spec.geom("tire").size = [car.wheel_radius, 0.1, 0.0]
+    spec.geom("rim").size = [0.6 * car.wheel_radius, 0.102, 0.0]
+
+    suspension = spec.joint("suspension")
+    suspension.stiffness = [car.spring_stiffness, 0.0, 0.0]
+    suspension.springref = car.static_suspension_deflection
+
+    tire = spec.actuator("tire")
+    tire.gainprm[0] = car.tire_stiffness
+    tire.biasprm[0] = 0.0
+    tire.biasprm[1] = -car.tire_stiffness
+    tire.biasprm[2] = 0.0
+    tire.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE if car.tire_lift_off else mujoco.mjtLimited.mjLIMITED_FALSE
+
+    if car.bump_stop:
+        # One-sided linear springs beyond +-stroke_limit, as native affine actuators on the
+        # suspension joint (no ctrl, gain 0), so MuJoCo integrates them like the other springs.
+        for name, sign in (("bump_stop_rebound", 1.0), ("bump_stop_compression", -1.0)):
+            act = spec.add_actuator()
+            act.name = name
+            act.target = "suspension"
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.gainprm[0] = 0.0
+            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            # force = -k (q - sign * limit), kept only when it pushes back toward the stroke centre
+            act.biasprm[0] = car.bump_stop_stiffness * sign * car.stroke_limit
+            act.biasprm[1] = -car.bump_stop_stiffness
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.forcerange = [-1e9, 0.0] if sign > 0 else [0.0, 1e9]
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [0.0, 0.0]
+    return spec
+
+
+def build_quarter_car(
+    vehicle: VehicleParams | None = None,
+    *,
+    road: RoadProfile | None = None,
+    timestep: float = 1e-3,
+) -> QuarterCarModel:
+    """Compile the quarter car for ``vehicle`` with the road heightfield of ``road``.
+
+    Args:
+      vehicle: the physical parameters (paper defaults when None).
+      road: profile shown as the heightfield (flat 100 m road when None). Physics never touches
+        the heightfield: the tire reads the road height from the same profile each step.
+      timestep: physics timestep [s], checked against the wheel-hop mode.
+    """
+    vehicle = vehicle or VehicleParams()
+    check_timestep(timestep, vehicle)
+    spec = build_spec(vehicle, timestep)
+    if road is None:
+        road = RoadProfile(spacing=1.0, heights=np.zeros(101), start=-50.0)
+    field = hfield_data(road)
+    hfield = spec.hfields[0]
+    hfield.nrow, hfield.ncol = field.data.shape
+    hfield.userdata = field.data.ravel().astype(np.float64).tolist()
+    hfield.size = [field.half_length, ROAD_HALF_WIDTH, field.elevation, 0.05]
+    spec.geom("road").pos = [field.x_center, 0.0, field.base]
+    model = spec.compile()
+
+    joint = lambda n: _lookup(model, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
+    heave, suspension = joint("heave"), joint("suspension")
+    return QuarterCarModel(
+        model=model,
+        vehicle=vehicle,
+        heave_qpos=int(model.jnt_qposadr[heave]),
+        suspension_qpos=int(model.jnt_qposadr[suspension]),
+        heave_dof=int(model.jnt_dofadr[heave]),
+        suspension_dof=int(model.jnt_dofadr[suspension]),
+        elemrd_actuator=_lookup(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "elemrd"),
+        tire_actuator=_lookup(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "tire"),
+        carrier_mocap=int(model.body_mocapid[_lookup(model, mujoco.mjtObj.mjOBJ_BODY, "carrier")]),
+        keyframe=_lookup(model, mujoco.mjtObj.mjOBJ_KEY, STATIC_KEYFRAME),
+    )

@@ -1,0 +1,216 @@
+"""Physical parameters: one frozen dataclass per physical thing, defaults from the paper.
+
+Every number the simulator uses starts here (or in a TOML file loaded through here) and flows
+to the MJCF model, the ELEMRD law, the road generator and the analysis from these objects.
+Fields carry SI units in their comments; construction validates ranges and names the field.
+
+Sources: Wei et al., World Electric Vehicle Journal 2025, 16(8), 455: Table 7 (quarter car),
+section 3.5 (bench record of the prototype), Table 1 and Table 5 (generator), Table 6 (road).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+GRAVITY = 9.81
+"""Gravitational acceleration [m/s^2], MuJoCo's default, used by the model and by the theory."""
+
+
+class ParameterError(ValueError):
+    """A parameter is outside its accepted range, or a parameter file is malformed."""
+
+
+def _check_positive(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ParameterError(
+                f"{type(obj).__name__}.{name} = {value!r}: accepted range is a finite number > 0"
+            )
+
+
+def _check_nonnegative(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            raise ParameterError(
+                f"{type(obj).__name__}.{name} = {value!r}: accepted range is a finite number >= 0"
+            )
+
+
+@dataclass(frozen=True)
+class QuarterCarParams:
+    """Quarter-car mechanics (paper Table 7). Geometry fields only place the visual model."""
+
+    sprung_mass: float = 360.0  # ms [kg]
+    unsprung_mass: float = 40.0  # mt [kg]
+    spring_stiffness: float = 19000.0  # Ks [N/m]
+    tire_stiffness: float = 200000.0  # Kt [N/m]
+    passive_damping: float = 1500.0  # reference passive damper [N s/m]
+    stroke_limit: float = 0.04  # |zs - zt| before the bump stop [m]
+    bump_stop: bool = False  # the paper's model has none
+    bump_stop_stiffness: float = 2.0e5  # linear bump-stop rate beyond the stroke limit [N/m]
+    tire_lift_off: bool = True  # tire pushes only (force >= 0)
+    wheel_radius: float = 0.3  # visual and contact-patch offset [m]
+    ride_height: float = 0.35  # wheel centre to body reference point at equilibrium [m]
+
+    def __post_init__(self) -> None:
+        _check_positive(
+            self,
+            "sprung_mass",
+            "unsprung_mass",
+            "spring_stiffness",
+            "tire_stiffness",
+            "stroke_limit",
+            "bump_stop_stiffness",
+            "wheel_radius",
+            "ride_height",
+        )
+        _check_nonnegative(self, "passive_damping")
+
+    @property
+    def static_tire_load(self) -> float:
+        """(ms + mt) g [N]."""
+        return (self.sprung_mass + self.unsprung_mass) * GRAVITY
+
+    @property
+    def static_suspension_deflection(self) -> float:
+        """ms g / Ks [m], the spring's compression at static equilibrium."""
+        return self.sprung_mass * GRAVITY / self.spring_stiffness
+
+    @property
+    def static_tire_deflection(self) -> float:
+        """(ms + mt) g / Kt [m], the tire's compression at static equilibrium."""
+        return self.static_tire_load / self.tire_stiffness
+
+
+@dataclass(frozen=True)
+class BenchRecord:
+    """What the prototype's bench tests measured (paper section 3.5): the ELEMRD's calibration data.
+
+    The ELEMRD law identifies its MR yield force C1(I) and its back-EMF curve ke(x) from these
+    measurements (see `regen_mj.elemrd`); they are device data, in the same sense as a
+    datasheet, not simulation results.
+    """
+
+    damping_frequency: float = 8.3  # QC/T 491-2018 damping test [Hz]
+    damping_amplitude: float = 0.010  # [m]
+    damping_current: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5)  # [A]
+    damping_peak_force: tuple[float, ...] = (81.0, 249.0, 784.0, 1415.0)  # [N]
+    emf_frequency: float = 5.0  # open-circuit regeneration test [Hz]
+    emf_amplitude: tuple[float, ...] = (0.005, 0.010)  # [m]
+    emf_rms: tuple[float, ...] = (11.3, 20.7)  # induced voltage RMS [V]
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "damping_frequency", "damping_amplitude", "emf_frequency")
+        if len(self.damping_current) != len(self.damping_peak_force) or len(self.damping_current) < 2:
+            raise ParameterError(
+                "BenchRecord.damping_current and damping_peak_force: need equal lengths >= 2, got "
+                f"{len(self.damping_current)} and {len(self.damping_peak_force)}"
+            )
+        if list(self.damping_current) != sorted(set(self.damping_current)):
+            raise ParameterError(
+                f"BenchRecord.damping_current = {self.damping_current!r}: must be strictly increasing"
+            )
+        if len(self.emf_amplitude) != 2 or len(self.emf_rms) != 2:
+            raise ParameterError(
+                "BenchRecord.emf_amplitude and emf_rms: need exactly two points (the ke(x) shape "
+                f"has two parameters), got {len(self.emf_amplitude)} and {len(self.emf_rms)}"
+            )
+
+
+@dataclass(frozen=True)
+class ElemrdParams:
+    """ELEMRD: MR damper (Bingham) + tubular linear generator (paper Table 7, sections 3.5, 4.1)."""
+
+    viscous_damping: float = 156.0  # C0, MR damper at 0 A [N s/m]
+    coil_resistance: float = 11.5  # R0, generator winding [ohm]
+    load_resistance: float = 11.5  # Ra, external load [ohm]; math.inf for an open circuit
+    excitation_coil_resistance: float = 1.5  # MR excitation coil [ohm]
+    max_current: float = 1.5  # MR excitation current limit [A]
+    cogging_force_peak: float = 18.6  # optimised generator, Table 5 [N]
+    slot_pitch: float = 0.0333  # tau_s, Table 1: cogging period [m]
+    sign_velocity: float = 0.02  # width of the regularised sign: tanh(v / sign_velocity) [m/s]
+    mr_time_constant: float = 0.0  # first-order lag of the MR force; 0 = instantaneous [s]
+    bench: BenchRecord = field(default_factory=BenchRecord)
+
+    def __post_init__(self) -> None:
+        _check_positive(
+            self, "coil_resistance", "excitation_coil_resistance", "max_current", "slot_pitch",
+            "sign_velocity",
+        )
+        _check_nonnegative(self, "viscous_damping", "cogging_force_peak", "mr_time_constant")
+        ra = self.load_resistance
+        if not (isinstance(ra, (int, float)) and ra > 0 and not math.isnan(ra)):
+            raise ParameterError(
+                f"ElemrdParams.load_resistance = {ra!r}: accepted range is > 0 ohm (inf = open circuit)"
+            )
+        if self.max_current > max(self.bench.damping_current):
+            raise ParameterError(
+                f"ElemrdParams.max_current = {self.max_current!r}: accepted range is up to the "
+                f"highest bench current, {max(self.bench.damping_current)} A (C1(I) is not "
+                "extrapolated)"
+            )
+
+    def with_load(self, load_resistance: float) -> ElemrdParams:
+        """A copy with another external load Ra [ohm] (math.inf: open circuit)."""
+        return dataclasses.replace(self, load_resistance=load_resistance)
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Everything physical about one quarter-car vehicle: mechanics plus its ELEMRD."""
+
+    car: QuarterCarParams = field(default_factory=QuarterCarParams)
+    elemrd: ElemrdParams = field(default_factory=ElemrdParams)
+
+
+def _build(cls: type, table: dict[str, Any], where: str) -> Any:
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in names:
+            raise ParameterError(
+                f"{where}: unknown key {key!r}; accepted keys are {sorted(names)}"
+            )
+        if key == "bench":
+            kwargs[key] = _build(BenchRecord, value, f"{where}.bench")
+        elif isinstance(value, list):
+            kwargs[key] = tuple(float(v) for v in value)
+        elif key == "load_resistance" and isinstance(value, str) and value.lower() in ("inf", "open"):
+            kwargs[key] = math.inf
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)
+
+
+def load_vehicle(path: str | Path) -> VehicleParams:
+    """Read a TOML file with optional tables [car], [elemrd] and [elemrd.bench].
+
+    Missing keys keep the paper's defaults. Raises ParameterError naming the file and key on any
+    unknown key, bad value or TOML syntax error.
+    """
+    path = Path(path)
+    try:
+        table = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"parameter file {str(path)!r} does not exist") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"parameter file {str(path)!r} is not valid TOML: {exc}") from None
+    unknown = set(table) - {"car", "elemrd"}
+    if unknown:
+        raise ParameterError(
+            f"parameter file {str(path)!r}: unknown table(s) {sorted(unknown)}; accepted are "
+            "['car', 'elemrd']"
+        )
+    try:
+        car = _build(QuarterCarParams, table.get("car", {}), f"{path}:[car]")
+        elemrd = _build(ElemrdParams, table.get("elemrd", {}), f"{path}:[elemrd]")
+    except TypeError as exc:
+        raise ParameterError(f"parameter file {str(path)!r}: {exc}") from None
+    return VehicleParams(car=car, elemrd=elemrd)

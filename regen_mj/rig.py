@@ -1,0 +1,120 @@
+"""Virtual bench rig: the ELEMRD driven through a sinusoidal stroke, as on the prototype's test stand.
+
+The rig is displacement controlled, like the paper's vibration exciter (section 3.5): x(t) =
+A sin(2 pi f t) about mid-stroke, v = x'. At a fixed coil current the ELEMRD law has no internal
+state, so one cycle, sampled finely, is the steady state. Reported figures:
+
+* ``force_peak`` [N]: the damping force the way QC/T 491-2018 reads it off the indicator diagram:
+  |F| at the peak-velocity points (mid-stroke, x = 0), averaged over extension and compression.
+* ``force_max`` [N]: the largest |F| anywhere in the cycle (includes cogging ripple).
+* ``emf_rms`` [V]: RMS of the induced EMF e = ke(x) v (the open-circuit voltage).
+* ``power_noload`` [W] = emf_rms^2 / R0, the paper's no-load regenerative power.
+* ``power_load_mean`` [W]: mean i^2 Ra with the chosen load (0 for an open circuit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .elemrd import Elemrd
+from .params import ElemrdParams, ParameterError
+
+SAMPLES_PER_CYCLE = 4000
+
+
+@dataclass(frozen=True)
+class RigResult:
+    current: float  # [A]
+    frequency: float  # [Hz]
+    amplitude: float  # [m]
+    load_resistance: float  # [ohm], inf = open circuit
+    force_peak: float  # [N], QC/T 491 (at peak velocity)
+    force_max: float  # [N]
+    emf_rms: float  # [V]
+    power_noload: float  # [W]
+    power_load_mean: float  # [W]
+    power_dissipated_mean: float  # mean F v [W]
+
+    def as_dict(self) -> dict:
+        out = asdict(self)
+        if math.isinf(self.load_resistance):
+            out["load_resistance"] = "open"
+        return out
+
+
+@dataclass(frozen=True)
+class RigCycle:
+    """One sampled cycle: (n,) arrays of time [s], x [m], v [m/s], force [N], emf [V]."""
+
+    time: np.ndarray
+    displacement: np.ndarray
+    velocity: np.ndarray
+    force: np.ndarray
+    emf: np.ndarray
+
+
+def run_rig(
+    params: ElemrdParams,
+    *,
+    current: float,
+    frequency: float,
+    amplitude: float,
+) -> tuple[RigResult, RigCycle]:
+    """Drive the ELEMRD of ``params`` (its load_resistance sets the circuit) for one cycle."""
+    for name, value in (("frequency", frequency), ("amplitude", amplitude)):
+        if not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0")
+    if not (0 <= current <= params.max_current):
+        raise ParameterError(f"current = {current!r} A: accepted range is 0 to {params.max_current} A")
+    elemrd = Elemrd(params)
+    omega = 2.0 * math.pi * frequency
+    # Sample points at phase k / n; k = 0 and n / 2 are exactly the mid-stroke (peak-velocity) points.
+    phase = np.arange(SAMPLES_PER_CYCLE) * (2.0 * math.pi / SAMPLES_PER_CYCLE)
+    x = amplitude * np.sin(phase)
+    v = amplitude * omega * np.cos(phase)
+    yield_force = elemrd.yield_force(np.full_like(x, current))
+    out = elemrd.evaluate(x, v, yield_force, np.full_like(x, current))
+    mid = [0, SAMPLES_PER_CYCLE // 2]
+    emf_rms = float(np.sqrt(np.mean(out.emf**2)))
+    result = RigResult(
+        current=float(current),
+        frequency=float(frequency),
+        amplitude=float(amplitude),
+        load_resistance=float(params.load_resistance),
+        force_peak=float(np.mean(np.abs(out.force[mid]))),
+        force_max=float(np.max(np.abs(out.force))),
+        emf_rms=emf_rms,
+        power_noload=emf_rms**2 / params.coil_resistance,
+        power_load_mean=float(np.mean(out.power_load)),
+        power_dissipated_mean=float(np.mean(out.power_dissipated)),
+    )
+    cycle = RigCycle(time=phase / omega, displacement=x, velocity=v, force=out.force, emf=out.emf)
+    return result, cycle
+
+
+def plot_loops(results: list[tuple[RigResult, RigCycle]], path: str) -> None:
+    """Force-displacement and force-velocity loops (paper Fig. 11 analogue) to an image file."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_x, ax_v) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for result, cycle in results:
+        label = f"{result.current:g} A"
+        closed = np.r_[np.arange(len(cycle.time)), 0]
+        ax_x.plot(cycle.displacement[closed] * 1e3, cycle.force[closed], label=label)
+        ax_v.plot(cycle.velocity[closed], cycle.force[closed], label=label)
+    first = results[0][0]
+    load = "open circuit" if math.isinf(first.load_resistance) else f"Ra = {first.load_resistance:g} ohm"
+    fig.suptitle(f"ELEMRD virtual bench: {first.frequency:g} Hz, {first.amplitude * 1e3:g} mm, {load}")
+    ax_x.set(xlabel="displacement [mm]", ylabel="force [N]", title="force-displacement")
+    ax_v.set(xlabel="velocity [m/s]", ylabel="force [N]", title="force-velocity")
+    for ax in (ax_x, ax_v):
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

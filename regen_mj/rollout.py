@@ -1,0 +1,438 @@
+"""Rollouts: one simulation on `mujoco.MjData`, or many on `mujoco.batch.Batch`, same code.
+
+Each physics step the engine reads the state, asks the controller for a command, turns it into
+the strut force (ELEMRD law, or the ideal force of the passive damper), writes it and the road
+height under the contact patch to ``ctrl``, and calls mj_step. Python ``mjcb_*`` callbacks are
+not used: they are process-global and make `Batch` raise. The single path is the batch path with
+nsim = 1 over an `MjData`, so both run the identical sequence of floating-point operations.
+
+Signals are gathered in blocks of steps and reduced per block (running sums for the metrics),
+so memory stays bounded on long runs unless a full log is requested.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field, fields
+from typing import Any, Sequence
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from .control import Controller, Observation
+from .elemrd import Elemrd
+from .model import QuarterCarModel, build_quarter_car
+from .params import ElemrdParams, ParameterError, VehicleParams
+from .metrics import MetricAccumulator
+from .road import RoadProfile, RoadSpec, generate_profile
+
+BLOCK_STEPS = 1000  # steps gathered before a reduction
+PROGRESS_MIN_STEPS = 200_000  # show a progress bar for runs at least this long (if stderr is a tty)
+ROAD_MARGIN = 5.0  # road generated beyond the end of the run [m]
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One rollout's settings. SI units."""
+
+    speed: float = 20.0  # vehicle speed u [m/s]
+    duration: float = 60.0  # simulated time [s]
+    dt: float = 1e-3  # physics timestep [s]
+    warmup: float = 5.0  # metrics skip t < warmup [s]
+    seed: int = 0  # decides the road realisation
+    road: RoadSpec = field(default_factory=RoadSpec)
+
+    def __post_init__(self) -> None:
+        for name in ("speed", "duration", "dt"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0")
+        if not (isinstance(self.warmup, (int, float)) and 0 <= self.warmup < self.duration):
+            raise ParameterError(
+                f"warmup = {self.warmup!r} s: accepted range is 0 <= warmup < duration ({self.duration} s)"
+            )
+        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
+            raise ParameterError(f"seed = {self.seed!r}: accepted range is an integer >= 0")
+
+    @property
+    def nsteps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    @property
+    def road_spacing(self) -> float:
+        """Profile sample spacing [m]: one sample per physics step, u dt."""
+        return self.speed * self.dt
+
+    def describe(self) -> dict[str, Any]:
+        out = {k.name: getattr(self, k.name) for k in fields(self) if k.name != "road"}
+        out["road"] = {k.name: getattr(self.road, k.name) for k in fields(self.road)}
+        out["road"]["band"] = list(self.road.band)
+        return out
+
+
+def make_road(config: RunConfig, seed: int | None = None) -> RoadProfile:
+    """The road of a run: ``config.road`` from x = 0 to u T + margin, drawn from ``seed``."""
+    rng = np.random.default_rng(config.seed if seed is None else seed)
+    length = config.speed * config.duration + ROAD_MARGIN
+    return generate_profile(config.road, length, config.road_spacing, rng)
+
+
+LOG_SIGNALS = (
+    "road_height",  # zr under the contact patch [m]
+    "body_position",  # zs [m]
+    "wheel_position",  # zt [m]
+    "suspension_deflection",  # zs - zt [m]
+    "suspension_velocity",  # v [m/s]
+    "body_acceleration",  # zs'' [m/s^2]
+    "dynamic_tire_load",  # Kt (zt - zr) [N]
+    "coil_current",  # I [A]
+    "force",  # F [N]
+    "force_viscous",
+    "force_mr",
+    "force_em",
+    "force_cogging",
+    "emf",  # [V]
+    "generator_current",  # [A]
+    "power_load",  # [W]
+    "power_copper",  # [W]
+    "power_coil",  # [W]
+    "power_dissipated",  # F v [W]
+)
+
+
+@dataclass
+class Rollout:
+    """What a run returns. Batched: each metric is (nsim,), each log signal (nsteps, nsim)."""
+
+    metrics: dict[str, np.ndarray]
+    time: np.ndarray  # (nsteps,) [s]
+    log: dict[str, np.ndarray] | None
+    config: RunConfig
+    controller: dict[str, Any]
+    seeds: list[int]
+
+    def metrics_of(self, sim: int = 0) -> dict[str, float]:
+        return {k: float(v[sim]) for k, v in self.metrics.items()}
+
+    def summary(self, sim: int = 0) -> dict[str, Any]:
+        """JSON-ready: the metrics of one simulation plus the configuration that ran."""
+        out: dict[str, Any] = self.metrics_of(sim)
+        config = self.config.describe()
+        config["seed"] = self.seeds[sim]
+        out["config"] = config
+        controller = dict(self.controller)
+        for key, value in controller.items():
+            if isinstance(value, list):
+                controller[key] = value[sim]
+        out["controller"] = controller
+        out["warmup_skipped_s"] = self.config.warmup
+        return out
+
+
+class _Stepper:
+    """(nsim, ...) live arrays of the state and a step(); subclasses wrap MjData or Batch."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    qacc: np.ndarray
+    ctrl: np.ndarray
+    mocap_pos: np.ndarray
+    nsim: int
+
+    def step(self) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def warnings(self) -> list[str]:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class _SingleStepper(_Stepper):
+    def __init__(self, qcm: QuarterCarModel):
+        self.model = qcm.model
+        self.data = mujoco.MjData(qcm.model)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, qcm.keyframe)
+        self.nsim = 1
+        self.qpos = self.data.qpos[None, :]
+        self.qvel = self.data.qvel[None, :]
+        self.qacc = self.data.qacc[None, :]
+        self.ctrl = self.data.ctrl[None, :]
+        self.mocap_pos = self.data.mocap_pos[None, :, :]
+
+    def step(self) -> None:
+        mujoco.mj_step(self.model, self.data)
+
+    def warnings(self) -> list[str]:
+        return [
+            f"{mujoco.mjtWarning(i).name}: {w.count}" for i, w in enumerate(self.data.warning) if w.number
+        ]
+
+
+class _BatchStepper(_Stepper):
+    def __init__(self, qcm: QuarterCarModel, nsim: int, nthread: int):
+        self.batch = mujoco.batch.Batch(qcm.model, nsim, nthread)
+        self.batch.reset(keyframe=qcm.keyframe)
+        self.nsim = nsim
+        self.qpos = self.batch.bind("qpos")
+        self.qvel = self.batch.bind("qvel")
+        self.qacc = self.batch.bind("qacc")
+        self.ctrl = self.batch.bind("ctrl")
+        self.mocap_pos = self.batch.bind("mocap_pos")
+        self._warning = self.batch.bind("warning") if "warning" in mujoco.batch.DATA_FIELDS else None
+
+    def step(self) -> None:
+        self.batch.step()
+
+    def warnings(self) -> list[str]:
+        return []
+
+
+def _electrical(elemrd: Elemrd | None, x, v, yield_force, current) -> dict[str, np.ndarray]:
+    if elemrd is None:
+        zeros = np.zeros_like(v)
+        return {name: zeros for name in (
+            "force_viscous", "force_mr", "force_em", "force_cogging", "emf", "generator_current",
+            "power_load", "power_copper", "power_coil",
+        )}
+    out = elemrd.evaluate(x, v, yield_force, current)
+    return {
+        "force_viscous": out.force_viscous,
+        "force_mr": out.force_mr,
+        "force_em": out.force_em,
+        "force_cogging": out.force_cogging,
+        "emf": out.emf,
+        "generator_current": out.generator_current,
+        "power_load": out.power_load,
+        "power_copper": out.power_copper,
+        "power_coil": out.power_coil,
+    }
+
+
+def _simulate(
+    qcm: QuarterCarModel,
+    stepper: _Stepper,
+    controller: Controller,
+    config: RunConfig,
+    roads: Sequence[RoadProfile],
+    road_index: np.ndarray,
+    seeds: list[int],
+    record: bool,
+    progress: bool | None,
+) -> Rollout:
+    nsim, dt, u = stepper.nsim, config.dt, config.speed
+    vehicle = qcm.vehicle
+    kt = vehicle.car.tire_stiffness
+    if controller.output not in ("current", "force"):
+        raise ParameterError(f"controller output {controller.output!r}: accepted are 'current', 'force'")
+    elemrd = Elemrd(vehicle.elemrd) if controller.output == "current" else None
+    controller.reset(nsim, dt)
+
+    ih, isus = qcm.heave_qpos, qcm.suspension_qpos
+    dh, dsus = qcm.heave_dof, qcm.suspension_dof
+    ie, it, im = qcm.elemrd_actuator, qcm.tire_actuator, qcm.carrier_mocap
+
+    # Start at static equilibrium over the road height at x = 0.
+    road_grid = np.stack([r.heights for r in roads], axis=1)  # (nx, nroads)
+    spacing = roads[0].spacing
+    z0 = road_grid[0, road_index]
+    stepper.qpos[:, ih] = z0
+    stepper.qpos[:, isus] = 0.0
+    stepper.qvel[:, :] = 0.0
+
+    heave = stepper.qpos[:, ih]
+    deflection = stepper.qpos[:, isus]
+    body_velocity = stepper.qvel[:, dh]
+    velocity = stepper.qvel[:, dsus]
+    acceleration = np.zeros(nsim)
+    road_now = np.array(z0)
+    tire_deflection = np.zeros(nsim)
+    wheel_velocity = np.zeros(nsim)
+    observation = Observation(
+        time=0.0,
+        suspension_deflection=deflection,
+        suspension_velocity=velocity,
+        body_velocity=body_velocity,
+        wheel_velocity=wheel_velocity,
+        body_acceleration=acceleration,
+        tire_deflection=tire_deflection,
+        road_height=road_now,
+    )
+
+    nsteps = config.nsteps
+    time = np.arange(nsteps) * dt
+    first_metric_step = int(math.ceil(config.warmup / dt - 1e-9))
+    metrics = MetricAccumulator(nsim)
+    logs: dict[str, list[np.ndarray]] = {name: [] for name in LOG_SIGNALS} if record else {}
+    lag = vehicle.elemrd.mr_time_constant
+    lag_alpha = 1.0 - math.exp(-dt / lag) if lag > 0 else 1.0
+    yield_state = np.zeros(nsim)
+    imax = vehicle.elemrd.max_current
+    ctrl = stepper.ctrl
+    mocap_x = stepper.mocap_pos[:, im, :1]
+
+    show = progress if progress is not None else (nsteps >= PROGRESS_MIN_STEPS and sys.stderr.isatty())
+    bar = None
+    if show:
+        from tqdm import tqdm
+
+        bar = tqdm(total=nsteps, unit="step", unit_scale=True, file=sys.stderr, leave=False)
+
+    buf = {name: np.empty((BLOCK_STEPS, nsim)) for name in (
+        "road", "zs", "x", "v", "current", "yield", "force", "acc")}
+    for start in range(0, nsteps, BLOCK_STEPS):
+        n = min(BLOCK_STEPS, nsteps - start)
+        k = np.arange(start, start + n)
+        position = u * k * dt  # contact patch x [m]
+        j = np.minimum((position / spacing).astype(np.int64), road_grid.shape[0] - 2)
+        w = (position - j * spacing) / spacing
+        block_road = road_grid[j] * (1.0 - w)[:, None] + road_grid[j + 1] * w[:, None]
+        block_road = block_road[:, road_index]  # (n, nsim)
+        b_road, b_zs, b_x, b_v = buf["road"], buf["zs"], buf["x"], buf["v"]
+        b_i, b_y, b_f, b_a = buf["current"], buf["yield"], buf["force"], buf["acc"]
+        for j_step in range(n):
+            zr = block_road[j_step]
+            road_now[:] = zr
+            np.subtract(heave, deflection, out=tire_deflection)
+            tire_deflection -= zr
+            np.subtract(body_velocity, velocity, out=wheel_velocity)
+            observation.time = (start + j_step) * dt
+            command = controller(observation)
+            if elemrd is not None:
+                current = np.clip(command, 0.0, imax)
+                target = elemrd.yield_force(current)
+                if lag > 0:
+                    yield_state += lag_alpha * (target - yield_state)
+                else:
+                    yield_state = target
+                force = elemrd.force(deflection, velocity, yield_state)
+                b_i[j_step] = current
+                b_y[j_step] = yield_state
+            else:
+                force = command
+            ctrl[:, ie] = force
+            ctrl[:, it] = zr
+            mocap_x[:, 0] = position[j_step]
+            b_road[j_step] = zr
+            b_zs[j_step] = heave
+            b_x[j_step] = deflection
+            b_v[j_step] = velocity
+            b_f[j_step] = force
+            stepper.step()
+            acc = stepper.qacc[:, dh]
+            acceleration[:] = acc
+            b_a[j_step] = acc
+        if elemrd is None:
+            b_i[:n] = 0.0
+            b_y[:n] = 0.0
+        x, v = b_x[:n], b_v[:n]
+        signals = {
+            "road_height": b_road[:n],
+            "body_position": b_zs[:n],
+            "wheel_position": b_zs[:n] - x,
+            "suspension_deflection": x,
+            "suspension_velocity": v,
+            "body_acceleration": b_a[:n],
+            "dynamic_tire_load": kt * (b_zs[:n] - x - b_road[:n]),
+            "coil_current": b_i[:n],
+            "force": b_f[:n],
+            "power_dissipated": b_f[:n] * v,
+        }
+        signals.update(_electrical(elemrd, x, v, b_y[:n], b_i[:n]))
+        lo = max(first_metric_step - start, 0)
+        if lo < n:
+            metrics.add({key: value[lo:] for key, value in signals.items()})
+        if record:
+            for name in LOG_SIGNALS:
+                logs[name].append(np.array(signals[name]))
+        if bar is not None:
+            bar.update(n)
+        if not np.all(np.isfinite(stepper.qpos)):
+            raise ParameterError(
+                f"simulation diverged before t = {(start + n) * dt:.3f} s: reduce dt (now {dt} s)"
+            )
+    if bar is not None:
+        bar.close()
+
+    log = {name: np.concatenate(parts, axis=0) for name, parts in logs.items()} if record else None
+    return Rollout(
+        metrics=metrics.result(),
+        time=time,
+        log=log,
+        config=config,
+        controller=controller.describe(),
+        seeds=seeds,
+    )
+
+
+def run(
+    controller: Controller,
+    config: RunConfig | None = None,
+    vehicle: VehicleParams | None = None,
+    *,
+    record: bool = True,
+    progress: bool | None = None,
+    road: RoadProfile | None = None,
+) -> Rollout:
+    """One rollout on an `MjData`. ``road`` overrides the profile drawn from ``config.seed``."""
+    config = config or RunConfig()
+    vehicle = vehicle or VehicleParams()
+    profile = road if road is not None else make_road(config)
+    qcm = build_quarter_car(vehicle, road=profile, timestep=config.dt)
+    stepper = _SingleStepper(qcm)
+    return _simulate(
+        qcm, stepper, controller, config, [profile], np.zeros(1, dtype=np.int64), [config.seed],
+        record, progress,
+    )
+
+
+def run_batch(
+    controller: Controller,
+    config: RunConfig | None = None,
+    vehicle: VehicleParams | None = None,
+    *,
+    seeds: Sequence[int] | None = None,
+    nsim: int | None = None,
+    nthread: int = 0,
+    record: bool = False,
+    progress: bool | None = None,
+) -> Rollout:
+    """Many rollouts at once on `mujoco.batch.Batch`.
+
+    Simulation i drives on the road of ``seeds[i]`` (equal seeds share one profile: common random
+    roads); with ``seeds`` None, all ``nsim`` simulations use ``config.seed``. Controller options
+    may be arrays of length nsim (parameter sets). Simulation i equals ``run`` with that seed.
+    """
+    config = config or RunConfig()
+    vehicle = vehicle or VehicleParams()
+    if seeds is None:
+        seeds = [config.seed] * (nsim or 1)
+    seeds = [int(s) for s in seeds]
+    if nsim is not None and nsim != len(seeds):
+        raise ParameterError(f"nsim = {nsim} but {len(seeds)} seeds given")
+    if not seeds:
+        raise ParameterError("run_batch needs at least one simulation")
+    unique = sorted(set(seeds))
+    roads = [make_road(config, seed) for seed in unique]
+    road_index = np.array([unique.index(s) for s in seeds], dtype=np.int64)
+    qcm = build_quarter_car(vehicle, road=roads[0], timestep=config.dt)
+    stepper = _BatchStepper(qcm, len(seeds), nthread)
+    return _simulate(qcm, stepper, controller, config, roads, road_index, seeds, record, progress)
+
+
+def elemrd_params_for_load(load: str | float, base: ElemrdParams | None = None) -> ElemrdParams:
+    """ELEMRD parameters for a load given as "open", "matched" (Ra = R0) or ohms."""
+    base = base or ElemrdParams()
+    if isinstance(load, str):
+        key = load.strip().lower()
+        if key == "open":
+            return base.with_load(math.inf)
+        if key == "matched":
+            return base.with_load(base.coil_resistance)
+        try:
+            load = float(key)
+        except ValueError:
+            raise ParameterError(f"load {load!r}: accepted are open, matched or a resistance > 0 ohm") from None
+    if not (load > 0):
+        raise ParameterError(f"load {load!r}: accepted are open, matched or a resistance > 0 ohm")
+    return base.with_load(float(load))
