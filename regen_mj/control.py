@@ -15,7 +15,6 @@ CLI and the batch engine find them by name without importing them here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Protocol
 
@@ -26,22 +25,37 @@ from .params import ParameterError
 ENTRY_POINT_GROUP = "regen_mj.controllers"
 
 
-@dataclass
 class Observation:
     """Live (nsim,) views of the state at the current step; read them, do not keep them.
 
     Measurable: what sensors on a car give. Privileged: what only a simulator knows, for
-    full-state controllers (kept apart so a policy's inputs are explicit).
+    full-state controllers (kept apart so a policy's inputs are explicit). Derived signals are
+    computed only when a controller reads them, so a controller pays for what it uses.
     """
 
-    time: float  # [s]
-    suspension_deflection: np.ndarray  # zs - zt from static equilibrium [m]
-    suspension_velocity: np.ndarray  # v = zs' - zt' [m/s]
-    body_velocity: np.ndarray  # zs' [m/s]
-    wheel_velocity: np.ndarray  # zt' [m/s]
-    body_acceleration: np.ndarray  # zs'' of the previous step [m/s^2]
-    tire_deflection: np.ndarray  # privileged: zt - zr [m]
-    road_height: np.ndarray  # privileged: zr under the contact patch [m]
+    __slots__ = ("time", "body_position", "suspension_deflection", "suspension_velocity",
+                 "body_velocity", "body_acceleration", "road_height")
+
+    def __init__(self, *, body_position: np.ndarray, suspension_deflection: np.ndarray,
+                 suspension_velocity: np.ndarray, body_velocity: np.ndarray,
+                 body_acceleration: np.ndarray, road_height: np.ndarray, time: float = 0.0):
+        self.time = time  # [s]
+        self.body_position = body_position  # zs from static equilibrium [m]
+        self.suspension_deflection = suspension_deflection  # zs - zt from static equilibrium [m]
+        self.suspension_velocity = suspension_velocity  # v = zs' - zt' [m/s]
+        self.body_velocity = body_velocity  # zs' [m/s]
+        self.body_acceleration = body_acceleration  # zs'' of the previous step [m/s^2]
+        self.road_height = road_height  # privileged: zr under the contact patch [m]
+
+    @property
+    def wheel_velocity(self) -> np.ndarray:
+        """zt' [m/s] (measurable: integrated wheel accelerometer)."""
+        return self.body_velocity - self.suspension_velocity
+
+    @property
+    def tire_deflection(self) -> np.ndarray:
+        """Privileged: zt - zr [m] from static equilibrium."""
+        return self.body_position - self.suspension_deflection - self.road_height
 
 
 class Controller(Protocol):

@@ -159,6 +159,21 @@ class Elemrd:
             + p.cogging_force_peak * np.sin(self._cog_wavenumber * x)
         )
 
+    def damping_parts(
+        self, x: np.ndarray, v: np.ndarray, yield_force: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Fa [N], Fe [N], i^2 Ra [W]): the parts the run metrics need, in few array passes."""
+        p = self.params
+        cos_kx = np.cos(self._emf_wavenumber * x)
+        force_em = (self._em_gain * v) * (cos_kx * cos_kx)
+        force_mr = yield_force * np.tanh(v / p.sign_velocity)
+        load_share = 0.0 if math.isinf(self._circuit) else p.load_resistance / self._circuit
+        return force_mr, force_em, force_em * v * load_share  # i^2 Ra = Fe v Ra / (Ra + R0)
+
+    def coil_power(self, current: np.ndarray) -> np.ndarray:
+        """I^2 R_coil [W], MR excitation power."""
+        return np.square(current) * self.params.excitation_coil_resistance
+
     def evaluate(
         self, x: np.ndarray, v: np.ndarray, yield_force: np.ndarray, current: np.ndarray
     ) -> ElemrdOutputs:

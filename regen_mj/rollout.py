@@ -188,13 +188,18 @@ class _BatchStepper(_Stepper):
         return []
 
 
-def _electrical(elemrd: Elemrd | None, x, v, yield_force, current) -> dict[str, np.ndarray]:
+def _electrical(elemrd: Elemrd | None, x, v, yield_force, current, full: bool) -> dict[str, np.ndarray]:
+    """ELEMRD parts of a block: all of them for a log, else only what the metrics read."""
     if elemrd is None:
         zeros = np.zeros_like(v)
         return {name: zeros for name in (
             "force_viscous", "force_mr", "force_em", "force_cogging", "emf", "generator_current",
             "power_load", "power_copper", "power_coil",
         )}
+    if not full:
+        force_mr, force_em, power_load = elemrd.damping_parts(x, v, yield_force)
+        return {"force_mr": force_mr, "force_em": force_em, "power_load": power_load,
+                "power_coil": elemrd.coil_power(current)}
     out = elemrd.evaluate(x, v, yield_force, current)
     return {
         "force_viscous": out.force_viscous,
@@ -240,24 +245,16 @@ def _simulate(
     stepper.qpos[:, isus] = 0.0
     stepper.qvel[:, :] = 0.0
 
-    heave = stepper.qpos[:, ih]
-    deflection = stepper.qpos[:, isus]
-    body_velocity = stepper.qvel[:, dh]
-    velocity = stepper.qvel[:, dsus]
     acceleration = np.zeros(nsim)
-    road_now = np.array(z0)
-    tire_deflection = np.zeros(nsim)
-    wheel_velocity = np.zeros(nsim)
     observation = Observation(
-        time=0.0,
-        suspension_deflection=deflection,
-        suspension_velocity=velocity,
-        body_velocity=body_velocity,
-        wheel_velocity=wheel_velocity,
+        body_position=stepper.qpos[:, ih],
+        suspension_deflection=stepper.qpos[:, isus],
+        suspension_velocity=stepper.qvel[:, dsus],
+        body_velocity=stepper.qvel[:, dh],
         body_acceleration=acceleration,
-        tire_deflection=tire_deflection,
-        road_height=road_now,
+        road_height=np.array(z0),
     )
+    deflection, velocity = observation.suspension_deflection, observation.suspension_velocity
 
     nsteps = config.nsteps
     time = np.arange(nsteps) * dt
@@ -278,8 +275,15 @@ def _simulate(
 
         bar = tqdm(total=nsteps, unit="step", unit_scale=True, file=sys.stderr, leave=False)
 
-    buf = {name: np.empty((BLOCK_STEPS, nsim)) for name in (
-        "road", "zs", "x", "v", "current", "yield", "force", "acc")}
+    # Per-step buffers: whole state rows are copied (one contiguous copy each), the rest derived
+    # per block, vectorised, after the block.
+    b_qpos = np.empty((BLOCK_STEPS,) + stepper.qpos.shape)
+    b_qvel = np.empty((BLOCK_STEPS,) + stepper.qvel.shape)
+    b_qacc = np.empty((BLOCK_STEPS,) + stepper.qacc.shape)
+    b_f = np.empty((BLOCK_STEPS, nsim))
+    b_i = np.zeros((BLOCK_STEPS, nsim))
+    b_y = np.zeros((BLOCK_STEPS, nsim))
+    qpos, qvel, qacc = stepper.qpos, stepper.qvel, stepper.qacc
     for start in range(0, nsteps, BLOCK_STEPS):
         n = min(BLOCK_STEPS, nsteps - start)
         k = np.arange(start, start + n)
@@ -288,14 +292,9 @@ def _simulate(
         w = (position - j * spacing) / spacing
         block_road = road_grid[j] * (1.0 - w)[:, None] + road_grid[j + 1] * w[:, None]
         block_road = block_road[:, road_index]  # (n, nsim)
-        b_road, b_zs, b_x, b_v = buf["road"], buf["zs"], buf["x"], buf["v"]
-        b_i, b_y, b_f, b_a = buf["current"], buf["yield"], buf["force"], buf["acc"]
         for j_step in range(n):
             zr = block_road[j_step]
-            road_now[:] = zr
-            np.subtract(heave, deflection, out=tire_deflection)
-            tire_deflection -= zr
-            np.subtract(body_velocity, velocity, out=wheel_velocity)
+            observation.road_height = zr
             observation.time = (start + j_step) * dt
             command = controller(observation)
             if elemrd is not None:
@@ -313,32 +312,28 @@ def _simulate(
             ctrl[:, ie] = force
             ctrl[:, it] = zr
             mocap_x[:, 0] = position[j_step]
-            b_road[j_step] = zr
-            b_zs[j_step] = heave
-            b_x[j_step] = deflection
-            b_v[j_step] = velocity
+            b_qpos[j_step] = qpos
+            b_qvel[j_step] = qvel
             b_f[j_step] = force
             stepper.step()
-            acc = stepper.qacc[:, dh]
-            acceleration[:] = acc
-            b_a[j_step] = acc
-        if elemrd is None:
-            b_i[:n] = 0.0
-            b_y[:n] = 0.0
-        x, v = b_x[:n], b_v[:n]
+            b_qacc[j_step] = qacc
+            acceleration[:] = qacc[:, dh]
+        b_road, b_zs = block_road, b_qpos[:n, :, ih]
+        b_x, b_v, b_a = b_qpos[:n, :, isus], b_qvel[:n, :, dsus], b_qacc[:n, :, dh]
+        x, v = b_x, b_v
         signals = {
             "road_height": b_road[:n],
             "body_position": b_zs[:n],
             "wheel_position": b_zs[:n] - x,
             "suspension_deflection": x,
             "suspension_velocity": v,
-            "body_acceleration": b_a[:n],
+            "body_acceleration": b_a,
             "dynamic_tire_load": kt * (b_zs[:n] - x - b_road[:n]),
             "coil_current": b_i[:n],
             "force": b_f[:n],
             "power_dissipated": b_f[:n] * v,
         }
-        signals.update(_electrical(elemrd, x, v, b_y[:n], b_i[:n]))
+        signals.update(_electrical(elemrd, x, v, b_y[:n], b_i[:n], full=record))
         lo = max(first_metric_step - start, 0)
         if lo < n:
             metrics.add({key: value[lo:] for key, value in signals.items()})
