@@ -20,7 +20,7 @@
 <mujoco model="quarter_car">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
 
-  <option timestep="0.001" integrator="Euler" gravity="0 0 -9.81">
+  <option timestep="0.0005" integrator="Euler" gravity="0 0 -9.81">
     <flag contact="disable"/>
   </option>
 

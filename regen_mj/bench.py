@@ -43,7 +43,7 @@ def run_bench(
     *,
     nsim: int = 256,
     duration: float = 2.0,
-    dt: float = 1e-3,
+    dt: float = 5e-4,
     nthread: int | None = None,
     repeats: int = 3,
     controller: Controller | None = None,

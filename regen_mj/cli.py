@@ -56,8 +56,9 @@ def _seed(text: str) -> int:
 
 def _add_vehicle(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", metavar="FILE", help="TOML with [car] / [elemrd] overrides")
-    p.add_argument("--load", default="matched",
-                   help="generator load: open, matched (Ra = R0, default) or ohms")
+    p.add_argument("--load", default=None,
+                   help="generator load: open, matched (Ra = R0) or ohms (default: the --vehicle "
+                        "file's load_resistance if it sets one, else matched)")
 
 
 def _add_road(p: argparse.ArgumentParser, *, analytic: bool = False) -> None:
@@ -77,7 +78,7 @@ def _add_run(p: argparse.ArgumentParser) -> None:
     p.add_argument("--damping", type=_nonnegative, default=1500.0,
                    help="passive reference damper [N s/m] (default 1500)")
     p.add_argument("--duration", type=_positive, default=60.0, help="simulated time [s] (default 60)")
-    p.add_argument("--dt", type=_positive, default=1e-3, help="physics timestep [s] (default 0.001)")
+    p.add_argument("--dt", type=_positive, default=5e-4, help="physics timestep [s] (default 0.0005)")
     p.add_argument("--seed", type=_seed, default=0, help="road seed (default 0)")
     p.add_argument("--warmup", type=_nonnegative, default=5.0,
                    help="metrics skip the first WARMUP seconds (default 5)")
@@ -103,7 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     rig.add_argument("--current", type=_nonnegative, nargs="+", required=True, help="coil current(s) [A]")
     rig.add_argument("--frequency", type=_positive, required=True, help="[Hz]")
     rig.add_argument("--amplitude", type=_positive, required=True, help="stroke amplitude [m]")
-    rig.add_argument("--load", default="open", help="open (default), matched or ohms")
+    rig.add_argument("--load", default=None,
+                     help="open, matched or ohms (default: the --vehicle file's load_resistance if it "
+                          "sets one, else open)")
     rig.add_argument("--vehicle", metavar="FILE", help="TOML with [elemrd] overrides")
     rig.add_argument("--json", action="store_true")
     rig.add_argument("--plot", metavar="FILE", help="write force-displacement/velocity loops (PNG, SVG, PDF)")
@@ -126,13 +129,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 # -- helpers --------------------------------------------------------------------------------------
 def _vehicle(args: argparse.Namespace) -> VehicleParams:
+    vehicle = load_vehicle(args.vehicle) if getattr(args, "vehicle", None) else VehicleParams()
+    return VehicleParams(car=vehicle.car, elemrd=_elemrd_for_load(args, vehicle, "matched"))
+
+
+def _elemrd_for_load(args: argparse.Namespace, vehicle: VehicleParams, default: str):
+    """The ELEMRD with --load applied; without --load, the file's load_resistance, else ``default``."""
+    import tomllib
+
     from .rollout import elemrd_params_for_load
 
-    vehicle = load_vehicle(args.vehicle) if getattr(args, "vehicle", None) else VehicleParams()
-    load = getattr(args, "load", None)
-    if load is not None:
-        vehicle = VehicleParams(car=vehicle.car, elemrd=elemrd_params_for_load(load, vehicle.elemrd))
-    return vehicle
+    if args.load is not None:
+        return elemrd_params_for_load(args.load, vehicle.elemrd)
+    if args.vehicle:  # already read and validated by load_vehicle
+        table = tomllib.loads(Path(args.vehicle).read_text()).get("elemrd", {})
+        if "load_resistance" in table:
+            return vehicle.elemrd
+    return elemrd_params_for_load(default, vehicle.elemrd)
 
 
 def _road_spec(args: argparse.Namespace):
@@ -275,10 +288,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_rig(args: argparse.Namespace) -> int:
     from .rig import plot_loops, run_rig
-    from .rollout import elemrd_params_for_load
 
     vehicle = load_vehicle(args.vehicle) if args.vehicle else VehicleParams()
-    params = elemrd_params_for_load(args.load, vehicle.elemrd)
+    params = _elemrd_for_load(args, vehicle, "open")
     for current in args.current:
         _check_current(current, vehicle)
     if args.plot:

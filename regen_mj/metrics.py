@@ -25,6 +25,12 @@ METRIC_KEYS = (
 )
 
 
+def _per_sim_sum(values: np.ndarray) -> np.ndarray:
+    """Sum over steps (axis 0) of (nsteps, nsim): each simulation's row summed on its own, so the
+    result does not depend on how many simulations share the batch (bit-identical to nsim = 1)."""
+    return np.ascontiguousarray(values.T).sum(axis=1)
+
+
 class MetricAccumulator:
     """Running sums over t >= warmup, per simulation."""
 
@@ -39,15 +45,15 @@ class MetricAccumulator:
             return
         self.n += len(s["force"])
         sums, peaks = self.sums, self.peaks
-        sums["sma2"] += np.sum(np.square(s["body_acceleration"]), axis=0)
-        sums["dtl2"] += np.sum(np.square(s["dynamic_tire_load"]), axis=0)
-        sums["sws2"] += np.sum(np.square(s["suspension_deflection"]), axis=0)
-        sums["pdis"] += np.sum(s["force"] * s["suspension_velocity"], axis=0)
-        sums["preg"] += np.sum(s["power_load"], axis=0)
-        sums["preg2"] += np.sum(np.square(s["power_load"]), axis=0)
-        sums["fa2"] += np.sum(np.square(s["force_mr"]), axis=0)
-        sums["fe2"] += np.sum(np.square(s["force_em"]), axis=0)
-        sums["pcoil"] += np.sum(s["power_coil"], axis=0)
+        sums["sma2"] += _per_sim_sum(np.square(s["body_acceleration"]))
+        sums["dtl2"] += _per_sim_sum(np.square(s["dynamic_tire_load"]))
+        sums["sws2"] += _per_sim_sum(np.square(s["suspension_deflection"]))
+        sums["pdis"] += _per_sim_sum(s["force"] * s["suspension_velocity"])
+        sums["preg"] += _per_sim_sum(s["power_load"])
+        sums["preg2"] += _per_sim_sum(np.square(s["power_load"]))
+        sums["fa2"] += _per_sim_sum(np.square(s["force_mr"]))
+        sums["fe2"] += _per_sim_sum(np.square(s["force_em"]))
+        sums["pcoil"] += _per_sim_sum(s["power_coil"])
         np.maximum(peaks["sws"], np.max(np.abs(s["suspension_deflection"]), axis=0), out=peaks["sws"])
         np.maximum(peaks["preg"], np.max(s["power_load"], axis=0), out=peaks["preg"])
 

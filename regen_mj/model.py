@@ -141,7 +141,7 @@ def build_quarter_car(
     vehicle: VehicleParams | None = None,
     *,
     road: RoadProfile | None = None,
-    timestep: float = 1e-3,
+    timestep: float = 5e-4,
 ) -> QuarterCarModel:
     """Compile the quarter car for ``vehicle`` with the road heightfield of ``road``.
 

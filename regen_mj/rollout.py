@@ -39,10 +39,11 @@ class RunConfig:
 
     speed: float = 20.0  # vehicle speed u [m/s]
     duration: float = 60.0  # simulated time [s]
-    dt: float = 1e-3  # physics timestep [s]
+    dt: float = 5e-4  # physics timestep [s]; see docs/elemrd.md for why not 1 ms
     warmup: float = 5.0  # metrics skip t < warmup [s]
     seed: int = 0  # decides the road realisation
     road: RoadSpec = field(default_factory=RoadSpec)
+    road_spacing: float | None = None  # profile sample spacing [m]; None: u dt (a sample a step)
 
     def __post_init__(self) -> None:
         for name in ("speed", "duration", "dt"):
@@ -53,6 +54,10 @@ class RunConfig:
             raise ParameterError(
                 f"warmup = {self.warmup!r} s: accepted range is 0 <= warmup < duration ({self.duration} s)"
             )
+        if self.road_spacing is not None and not (
+            isinstance(self.road_spacing, (int, float)) and 0 < self.road_spacing < math.inf
+        ):
+            raise ParameterError(f"road_spacing = {self.road_spacing!r}: accepted range is > 0 m")
         if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
             raise ParameterError(f"seed = {self.seed!r}: accepted range is an integer >= 0")
 
@@ -61,9 +66,12 @@ class RunConfig:
         return int(round(self.duration / self.dt))
 
     @property
-    def road_spacing(self) -> float:
-        """Profile sample spacing [m]: one sample per physics step, u dt."""
-        return self.speed * self.dt
+    def profile_spacing(self) -> float:
+        """Profile sample spacing [m]: ``road_spacing``, by default one sample per step (u dt).
+
+        Fix it to compare timesteps on the same road (the road is drawn on this grid).
+        """
+        return self.road_spacing if self.road_spacing is not None else self.speed * self.dt
 
     def describe(self) -> dict[str, Any]:
         out = {k.name: getattr(self, k.name) for k in fields(self) if k.name != "road"}
@@ -76,7 +84,7 @@ def make_road(config: RunConfig, seed: int | None = None) -> RoadProfile:
     """The road of a run: ``config.road`` from x = 0 to u T + margin, drawn from ``seed``."""
     rng = np.random.default_rng(config.seed if seed is None else seed)
     length = config.speed * config.duration + ROAD_MARGIN
-    return generate_profile(config.road, length, config.road_spacing, rng)
+    return generate_profile(config.road, length, config.profile_spacing, rng)
 
 
 LOG_SIGNALS = (
@@ -231,6 +239,15 @@ def _simulate(
     if controller.output not in ("current", "force"):
         raise ParameterError(f"controller output {controller.output!r}: accepted are 'current', 'force'")
     elemrd = Elemrd(vehicle.elemrd) if controller.output == "current" else None
+    if elemrd is not None:
+        car = vehicle.car
+        limit = elemrd.max_stable_timestep(
+            car.sprung_mass * car.unsprung_mass / (car.sprung_mass + car.unsprung_mass))
+        if dt > limit:
+            raise ParameterError(
+                f"timestep dt = {dt!r} s: accepted range for the ELEMRD is 0 < dt <= {limit:.3g} s "
+                f"(explicit MR pre-yield slope C1_max / sign_velocity; raise sign_velocity or lower dt)"
+            )
     controller.reset(nsim, dt)
 
     ih, isus = qcm.heave_qpos, qcm.suspension_qpos
