@@ -57,7 +57,7 @@
     <body name="carrier" mocap="true" pos="0 0 0">
       <camera name="side" pos="0 -3.2 0.75" xyaxes="1 0 0 0 0.2 1"/>
       <camera name="chase" pos="-4 -2.5 1.6" xyaxes="0.53 -0.85 0 0.25 0.16 0.95"/>
-      <body name="body" childclass="quarter_car" pos="0 0 0.630">
+      <body name="body" childclass="quarter_car" pos="0 0 0.63038">
         <joint name="heave" axis="0 0 1"/>
         <inertial pos="0 0 0" mass="360" diaginertia="60 60 60"/>
         <geom name="body_shell" class="visual" type="box" size="0.45 0.35 0.08" pos="0 0 0.08" material="body"/>

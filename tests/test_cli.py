@@ -69,7 +69,8 @@ def test_run_passive_json_has_metrics_and_configuration(capsys):
     metric, emits a non-finite/non-float metric, omits the configuration that ran (speed,
     duration, dt, seed, warmup, road class, controller, vehicle), or that lets the passive damper
     report regenerated power (it has no generator)."""
-    out = call_json(capsys, "run", *SHORT, "--seed", "3", "--speed", "15", "--json")
+    out = call_json(capsys, "run", *SHORT, "--seed", "3", "--speed", "15", "--dt", "0.0008",
+                    "--json")
     assert isinstance(out, dict)
     for key in METRIC_KEYS:
         assert _finite_float(out[key]), (key, out.get(key))
@@ -82,7 +83,7 @@ def test_run_passive_json_has_metrics_and_configuration(capsys):
     config = out["config"]
     assert config["speed"] == 15.0
     assert config["duration"] == 6.0
-    assert config["dt"] == 1e-3
+    assert config["dt"] == 0.0008
     assert config["seed"] == 3
     assert config["warmup"] == 1.0
     assert config["road"]["road_class"] == "C"
@@ -276,98 +277,98 @@ BAD_TOML = {
     "table.toml": "[wheels]\nradius = 0.3\n",
 }
 RIG = ["rig", "--frequency", "8.3", "--amplitude", "0.01"]
+PLOT = ["--plot", "loops.png"]  # relative to the case's own working directory
 
-# (id, argv, value that must appear in the message, fragment stating what is accepted)
-BAD_INPUT = [
-    ("road-class", ["run", *SHORT, "--road-class", "Z"], "Z", "accepted are A, B, C"),
-    ("analytic-road-class", ["analytic", "--road-class", "Z"], "Z", "accepted are A, B, C"),
-    ("speed-zero", ["run", *SHORT, "--speed", "0"], "0", "accepted range"),
-    ("speed-negative", ["run", *SHORT, "--speed", "-3"], "-3", "accepted range"),
-    ("speed-nan", ["run", *SHORT, "--speed", "nan"], "nan", "accepted range"),
-    ("analytic-speed", ["analytic", "--speed", "-3"], "-3", "accepted range"),
-    ("duration-zero", ["run", "--duration", "0"], "0", "accepted range"),
-    ("duration-negative", ["run", "--duration", "-6"], "-6", "accepted range"),
-    ("damping-negative", ["run", *SHORT, "--damping", "-5"], "-5", "accepted range"),
-    ("analytic-damping", ["analytic", "--damping", "-5"], "-5", "accepted range"),
-    ("seed-negative", ["run", *SHORT, "--seed", "-1"], "-1", "accepted range"),
-    ("current-run", ["run", *SHORT, "--controller", "constant-current", "--current", "2"], "2",
-     "accepted range is 0 to 1.5 A"),
-    ("current-compare", ["compare", *SHORT, "--currents", "0", "2"], "2",
-     "accepted range is 0 to 1.5 A"),
-    ("current-rig", [*RIG, "--current", "2"], "2", "accepted range is 0 to 1.5 A"),
-    ("dt-too-large", ["run", *SHORT, "--dt", "0.01"], "0.01", "accepted range is 0 < dt <="),
-    ("vehicle-missing", ["run", *SHORT, "--vehicle", "nope.toml"], "nope.toml", "does not exist"),
-    ("vehicle-invalid-toml", ["run", *SHORT, "--vehicle", "invalid.toml"], "invalid.toml",
-     "not valid TOML"),
-    ("vehicle-unknown-key", ["run", *SHORT, "--vehicle", "unknown.toml"], "sprung_mas",
-     "accepted keys are"),
-    ("vehicle-unknown-table", ["run", *SHORT, "--vehicle", "table.toml"], "wheels", "accepted are"),
-    ("vehicle-negative-mass", ["run", *SHORT, "--vehicle", "negative.toml"], "-1", "accepted range"),
-    ("analytic-vehicle", ["analytic", "--vehicle", "negative.toml"], "-1", "accepted range"),
-    ("rig-vehicle", [*RIG, "--current", "1", "--vehicle", "invalid.toml"], "invalid.toml",
-     "not valid TOML"),
-    ("controller", ["run", *SHORT, "--controller", "skyhook-nonexistent"], "skyhook-nonexistent",
-     "accepted are"),
-    ("warmup-equal", ["run", "--duration", "6", "--warmup", "6"], "6", "accepted range"),
-    ("warmup-above", ["run", "--duration", "6", "--warmup", "10"], "10", "accepted range"),
-    ("load-word", ["run", *SHORT, "--load", "bogus"], "bogus", "accepted are open, matched"),
-    ("load-zero", ["run", *SHORT, "--load", "0"], "0", "accepted are open, matched"),
-    ("load-negative", ["compare", *SHORT, "--load", "-3"], "-3", "accepted are open, matched"),
-    ("rig-load", [*RIG, "--current", "1", "--load", "bogus"], "bogus", "accepted are open, matched"),
-    ("bench-nsim", ["bench", "--nsim", "0"], "nsim", "accepted ranges"),
-    ("subcommand", ["frobnicate"], "frobnicate", "choose from"),
-]
+# id: (argv, value that must appear in the message, fragment stating what is accepted)
+BAD_INPUT = {
+    "road-class": (["run", *SHORT, "--road-class", "Z"], "Z", "accepted are A, B, C"),
+    "analytic-road-class": (["analytic", "--road-class", "Z"], "Z", "accepted are A, B, C"),
+    "speed-zero": (["run", *SHORT, "--speed", "0"], "0", "accepted range"),
+    "speed-negative": (["run", *SHORT, "--speed", "-3"], "-3", "accepted range"),
+    "speed-nan": (["run", *SHORT, "--speed", "nan"], "nan", "accepted range"),
+    "analytic-speed": (["analytic", "--speed", "-3"], "-3", "accepted range"),
+    "duration-zero": (["run", "--duration", "0"], "0", "accepted range"),
+    "duration-negative": (["run", "--duration", "-6"], "-6", "accepted range"),
+    "damping-negative": (["run", *SHORT, "--damping", "-5"], "-5", "accepted range"),
+    "analytic-damping": (["analytic", "--damping", "-5"], "-5", "accepted range"),
+    "seed-negative": (["run", *SHORT, "--seed", "-1"], "-1", "accepted range"),
+    "current-run": (["run", *SHORT, "--controller", "constant-current", "--current", "2"], "2",
+                    "accepted range is 0 to 1.5 A"),
+    "current-compare": (["compare", *SHORT, "--currents", "0", "2"], "2",
+                        "accepted range is 0 to 1.5 A"),
+    "current-rig": ([*RIG, "--current", "2"], "2", "accepted range is 0 to 1.5 A"),
+    "dt-too-large": (["run", *SHORT, "--dt", "0.01"], "0.01", "accepted range is 0 < dt <="),
+    "vehicle-missing": (["run", *SHORT, "--vehicle", "nope.toml"], "nope.toml", "does not exist"),
+    "vehicle-invalid-toml": (["run", *SHORT, "--vehicle", "invalid.toml"], "invalid.toml",
+                             "not valid TOML"),
+    "vehicle-unknown-key": (["run", *SHORT, "--vehicle", "unknown.toml"], "sprung_mas",
+                            "accepted keys are"),
+    "vehicle-unknown-table": (["run", *SHORT, "--vehicle", "table.toml"], "wheels", "accepted are"),
+    "vehicle-negative-mass": (["run", *SHORT, "--vehicle", "negative.toml"], "-1",
+                              "accepted range"),
+    "analytic-vehicle": (["analytic", "--vehicle", "negative.toml"], "-1", "accepted range"),
+    "rig-vehicle": ([*RIG, "--current", "1", "--vehicle", "invalid.toml"], "invalid.toml",
+                    "not valid TOML"),
+    "controller": (["run", *SHORT, "--controller", "skyhook-nonexistent"], "skyhook-nonexistent",
+                   "accepted are"),
+    "warmup-equal": (["run", "--duration", "6", "--warmup", "6"], "6", "accepted range"),
+    "warmup-above": (["run", "--duration", "6", "--warmup", "10"], "10", "accepted range"),
+    "load-word": (["run", *SHORT, "--load", "bogus"], "bogus", "accepted are open, matched"),
+    "load-zero": (["run", *SHORT, "--load", "0"], "0", "accepted are open, matched"),
+    "load-negative": (["compare", *SHORT, "--load", "-3"], "-3", "accepted are open, matched"),
+    "rig-load": ([*RIG, "--current", "1", "--load", "bogus"], "bogus", "accepted are open, matched"),
+    "bench-nsim": (["bench", "--nsim", "0"], "nsim", "accepted ranges"),
+    "subcommand": (["frobnicate"], "frobnicate", "choose from"),
+    # rig with --plot: bad input must leave no plot behind
+    "plot-current": ([*RIG, "--current", "2", *PLOT], "2", "accepted range is 0 to 1.5 A"),
+    "plot-current-among-several": ([*RIG, "--current", "0", "1", "2", *PLOT], "2",
+                                   "accepted range is 0 to 1.5 A"),
+    "plot-load": ([*RIG, "--current", "1", "--load", "bogus", *PLOT], "bogus",
+                  "accepted are open, matched"),
+    "plot-vehicle": ([*RIG, "--current", "1", "--vehicle", "nope.toml", *PLOT], "nope.toml",
+                     "does not exist"),
+    "plot-type": ([*RIG, "--current", "1", "--plot", "loops.txt"], "loops.txt",
+                  "accepted file types"),
+    "plot-folder": ([*RIG, "--current", "1", "--plot", "no_such_dir/loops.png"],
+                    "no_such_dir/loops.png", "folder does not exist"),
+}
 
 
-@pytest.mark.parametrize("argv, value, accepted", [case[1:] for case in BAD_INPUT],
-                         ids=[case[0] for case in BAD_INPUT])
-def test_bad_input_is_one_line_on_stderr(tmp_path, argv, value, accepted):
-    """Catches bad input that crashes with a traceback, exits 0 or 1 instead of 2, prints usage
-    dumps or several lines, writes to stdout, or gives a message that does not name the offending
-    value or say what is accepted."""
-    for name, text in BAD_TOML.items():
-        (tmp_path / name).write_text(text)
-    before = sorted(p.name for p in tmp_path.iterdir())
-    proc = cli(*argv, cwd=tmp_path)
+@pytest.fixture(scope="module")
+def bad_input_results(tmp_path_factory):
+    """Runs every BAD_INPUT case through the console script, concurrently (each start imports
+    numpy/scipy/mujoco, ~1 s), each in its own folder holding the BAD_TOML files. Returns
+    {id: (CompletedProcess, folder listing before, folder listing after)}."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(case_id: str):
+        folder = tmp_path_factory.mktemp(case_id)
+        for name, text in BAD_TOML.items():
+            (folder / name).write_text(text)
+        before = sorted(p.name for p in folder.iterdir())
+        proc = cli(*BAD_INPUT[case_id][0], cwd=folder)
+        return case_id, (proc, before, sorted(p.name for p in folder.iterdir()))
+
+    with ThreadPoolExecutor(max_workers=max(2, 2 * (os.cpu_count() or 1))) as pool:
+        return dict(pool.map(one, BAD_INPUT))
+
+
+@pytest.mark.parametrize("case_id", list(BAD_INPUT))
+def test_bad_input_is_one_line_on_stderr(bad_input_results, case_id):
+    """Catches bad input that crashes with a traceback, exits 0 or 1 instead of 2, prints a usage
+    dump or several lines, writes to stdout, gives a message that does not name the offending
+    value or say what is accepted, or writes a file (e.g. the --plot image) before failing."""
+    _, value, accepted = BAD_INPUT[case_id]
+    proc, before, after = bad_input_results[case_id]
+    assert "Traceback" not in proc.stderr, proc.stderr
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
-    assert "Traceback" not in proc.stderr
     assert proc.stdout == ""
     lines = proc.stderr.splitlines()
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("regen-mj")
     assert value in lines[0], lines[0]
     assert accepted in lines[0], lines[0]
-    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
-
-
-@pytest.mark.parametrize("argv", [
-    ["--current", "2"],
-    ["--current", "0", "1", "2"],
-    ["--current", "1", "--load", "bogus"],
-    ["--current", "1", "--vehicle", "nope.toml"],
-], ids=["current", "current-among-several", "load", "vehicle"])
-def test_bad_rig_call_writes_no_plot(tmp_path, argv):
-    """Catches a rig call with bad input that writes (part of) the plot before failing."""
-    plot = tmp_path / "loops.png"
-    proc = cli(*RIG, *argv, "--plot", str(plot), cwd=tmp_path)
-    assert proc.returncode == 2
-    assert len(proc.stderr.splitlines()) == 1 and "Traceback" not in proc.stderr
-    assert proc.stdout == ""
-    assert not plot.exists()
-
-
-@pytest.mark.parametrize("plot, message", [
-    ("loops.txt", "accepted file types"),
-    ("no_such_dir/loops.png", "folder does not exist"),
-])
-def test_bad_plot_path(tmp_path, plot, message):
-    """Catches an unsupported --plot type or a missing folder surfacing as a matplotlib
-    traceback instead of a one-line error."""
-    proc = cli(*RIG, "--current", "1", "--plot", plot, cwd=tmp_path)
-    assert proc.returncode == 2
-    assert proc.stdout == ""
-    assert proc.stderr.count("\n") == 1 and message in proc.stderr and plot in proc.stderr
-    assert list(tmp_path.iterdir()) == []
+    assert after == before  # nothing written
 
 
 @pytest.mark.xfail(strict=True, reason="params.load_vehicle lets AttributeError/ValueError/"

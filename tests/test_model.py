@@ -122,6 +122,8 @@ def test_settles_from_unloaded_springs_to_the_keyframe(car):
     for _ in range(round(10.0 / m.opt.timestep)):
         d.ctrl[qc.elemrd_actuator] = c * d.qvel[sdof]  # v = zs' - zt' = suspension velocity
         mujoco.mj_step(m, d)
+    # A blow-up would make MuJoCo reset the state to qpos0 = the keyframe: check it did not.
+    _assert_no_warnings(d, "settle")
     mujoco.mj_forward(m, d)
     np.testing.assert_allclose(d.qvel, 0.0, atol=1e-8)
     spring_compression = susp0 - float(d.qpos[sq])
@@ -168,6 +170,7 @@ def test_free_vibration_frequencies_are_the_modal_frequencies(car):
         mujoco.mj_step(m, d)
         zs = d.qpos[qc.heave_qpos]
         z[i] = zs, zs - d.qpos[qc.suspension_qpos]
+    _assert_no_warnings(d, "free vibration")
     assert d.actuator_force[qc.tire_actuator] > 0.0
     t = np.arange(n + 1) * m.opt.timestep
     eta = z @ big_m @ phi  # modal coordinates, eta_j = phi_j^T M z
