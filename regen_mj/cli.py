@@ -229,10 +229,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     vehicle = _vehicle(args)
     config = _run_config(args, vehicle)
+    _check_current(args.current, vehicle)
     if args.controller == "passive":
         controller = make_controller("passive", damping=args.damping)
     elif args.controller == "constant-current":
-        _check_current(args.current, vehicle)
         controller = make_controller("constant-current", current=args.current,
                                      max_current=vehicle.elemrd.max_current)
     else:

@@ -170,7 +170,9 @@ class VehicleParams:
     elemrd: ElemrdParams = field(default_factory=ElemrdParams)
 
 
-def _build(cls: type, table: dict[str, Any], where: str) -> Any:
+def _build(cls: type, table: Any, where: str) -> Any:
+    if not isinstance(table, dict):
+        raise ParameterError(f"{where}: expected a table of keys, got {table!r}")
     names = {f.name: f for f in dataclasses.fields(cls)}
     kwargs: dict[str, Any] = {}
     for key, value in table.items():
@@ -181,6 +183,8 @@ def _build(cls: type, table: dict[str, Any], where: str) -> Any:
         if key == "bench":
             kwargs[key] = _build(BenchRecord, value, f"{where}.bench")
         elif isinstance(value, list):
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+                raise ParameterError(f"{where}.{key} = {value!r}: accepted is a list of numbers")
             kwargs[key] = tuple(float(v) for v in value)
         elif key == "load_resistance" and isinstance(value, str) and value.lower() in ("inf", "open"):
             kwargs[key] = math.inf
@@ -200,6 +204,8 @@ def load_vehicle(path: str | Path) -> VehicleParams:
         table = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise ParameterError(f"parameter file {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise ParameterError(f"parameter file {str(path)!r} cannot be read: {exc.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ParameterError(f"parameter file {str(path)!r} is not valid TOML: {exc}") from None
     unknown = set(table) - {"car", "elemrd"}
@@ -211,6 +217,9 @@ def load_vehicle(path: str | Path) -> VehicleParams:
     try:
         car = _build(QuarterCarParams, table.get("car", {}), f"{path}:[car]")
         elemrd = _build(ElemrdParams, table.get("elemrd", {}), f"{path}:[elemrd]")
-    except TypeError as exc:
-        raise ParameterError(f"parameter file {str(path)!r}: {exc}") from None
+    except (TypeError, ValueError) as exc:  # ParameterError is a ValueError: add the file name
+        message = str(exc)
+        if str(path) not in message:
+            message = f"parameter file {str(path)!r}: {message}"
+        raise ParameterError(message) from None
     return VehicleParams(car=car, elemrd=elemrd)

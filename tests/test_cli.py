@@ -371,8 +371,6 @@ def test_bad_input_is_one_line_on_stderr(bad_input_results, case_id):
     assert after == before  # nothing written
 
 
-@pytest.mark.xfail(strict=True, reason="params.load_vehicle lets AttributeError/ValueError/"
-                   "IsADirectoryError escape for these files (bug in regen_mj/params.py)")
 @pytest.mark.parametrize("content", [
     "car = 3\n",  # [car] not a table -> AttributeError in params._build
     "[elemrd.bench]\ndamping_current = ['a', 'b']\n",  # float('a') -> ValueError in params._build

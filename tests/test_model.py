@@ -261,8 +261,9 @@ def test_linearisation_is_the_paper_state_space(car):
 
     ss = analysis.state_space(car)
     a_x, b_x, g_x = t @ a_y @ s_inv, t @ b_y, t @ g_y
-    np.testing.assert_allclose(a_x, ss.A, rtol=1e-6, atol=1e-6 * np.abs(ss.A).max())
-    np.testing.assert_allclose(b_x, ss.B, rtol=1e-6, atol=1e-6 * np.abs(ss.B).max())
+    # rtol 1e-6 on every entry; atol (for the zero entries) at 1e-9 of the largest entry.
+    np.testing.assert_allclose(a_x, ss.A, rtol=1e-6, atol=1e-9 * np.abs(ss.A).max())
+    np.testing.assert_allclose(b_x, ss.B, rtol=1e-6, atol=1e-9 * np.abs(ss.B).max())
     np.testing.assert_allclose(g_x, ss.G, atol=0)
 
 
