@@ -21,7 +21,11 @@ from regen_mj.params import VehicleParams
 from regen_mj.road import RoadSpec
 from regen_mj.rollout import RunConfig, run_batch
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "wei2025.toml"
+REFERENCE = next(
+    (p for p in (Path(__file__).resolve().parents[2] / "shared" / "reference" / "wei2025.toml",
+                 Path("/work/shared/reference/wei2025.toml")) if p.is_file()),
+    Path("wei2025.toml"),
+)
 KEYS = (("sma_rms", "SMA RMS [m/s^2]", 1.0), ("dtl_rms", "DTL RMS [N]", 1.0), ("sws_rms", "SWS RMS [mm]", 1e3))
 
 

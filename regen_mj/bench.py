@@ -34,6 +34,8 @@ class BenchResult:
     batch_steps_per_second: float  # simulation-steps per second, closed loop on Batch
     rollout_steps_per_second: float  # simulation-steps per second, open-loop mujoco.rollout
     ratio: float  # rollout / batch throughput (cost ratio)
+    batch_bare_steps_per_second: float  # Batch.step() in a Python loop, no work between steps
+    ratio_bare: float  # rollout / bare Batch.step throughput: the floor for ``ratio``
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -78,7 +80,7 @@ def run_bench(
     state_out = np.empty((nsim, nsteps, mujoco.mj_stateSize(model, full)))
     sensor_out = np.empty((nsim, nsteps, model.nsensordata))
 
-    batch_times, rollout_times = [], []
+    batch_times, rollout_times, bare_times = [], [], []
     with mujoco.rollout.Rollout(nthread=nthread) as roller:
         for _ in range(repeats):
             stepper = _BatchStepper(qcm, nsim, nthread)
@@ -91,6 +93,13 @@ def run_bench(
                            state=state_out, sensordata=sensor_out)
             rollout_times.append(time.perf_counter() - t0)
 
+            stepper = _BatchStepper(qcm, nsim, nthread)
+            step = stepper.batch.step
+            t0 = time.perf_counter()
+            for _ in range(nsteps):
+                step()
+            bare_times.append(time.perf_counter() - t0)
+
     steps = nsim * nsteps
     batch_rate = steps / min(batch_times)
     rollout_rate = steps / min(rollout_times)
@@ -102,4 +111,6 @@ def run_bench(
         batch_steps_per_second=batch_rate,
         rollout_steps_per_second=rollout_rate,
         ratio=rollout_rate / batch_rate,
+        batch_bare_steps_per_second=steps / min(bare_times),
+        ratio_bare=rollout_rate * min(bare_times) / steps,
     )

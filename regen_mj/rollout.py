@@ -28,7 +28,7 @@ from .params import ElemrdParams, ParameterError, VehicleParams
 from .metrics import MetricAccumulator
 from .road import RoadProfile, RoadSpec, generate_profile
 
-BLOCK_STEPS = 1000  # steps gathered before a reduction
+BLOCK_STEPS = 256  # steps gathered before a reduction (small enough to stay in cache)
 PROGRESS_MIN_STEPS = 200_000  # show a progress bar for runs at least this long (if stderr is a tty)
 ROAD_MARGIN = 5.0  # road generated beyond the end of the run [m]
 

@@ -16,6 +16,8 @@ def reference_path() -> Path | None:
     env = os.environ.get("REGEN_MJ_REFERENCE")
     candidates = [Path(env)] if env else []
     candidates.append(REPO.parent / "shared" / "reference" / "wei2025.toml")
+    # A clone made elsewhere on the project's machines (CI) still finds the workplace's copy.
+    candidates.append(Path("/work/shared/reference/wei2025.toml"))
     for path in candidates:
         if path.is_file():
             return path
