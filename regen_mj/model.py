@@ -132,8 +132,7 @@ def build_spec(vehicle: VehicleParams, timestep: float) -> mujoco.MjSpec:
             act.biasprm[1] = -car.bump_stop_stiffness
             act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
             act.forcerange = [-1e9, 0.0] if sign > 0 else [0.0, 1e9]
-            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-            act.ctrlrange = [0.0, 0.0]
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE  # gain 0: ctrl has no effect
     return spec
 
 

@@ -152,9 +152,6 @@ class _Stepper:
     def step(self) -> None:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def warnings(self) -> list[str]:  # pragma: no cover - interface
-        raise NotImplementedError
-
 
 class _SingleStepper(_Stepper):
     def __init__(self, qcm: QuarterCarModel):
@@ -171,11 +168,6 @@ class _SingleStepper(_Stepper):
     def step(self) -> None:
         mujoco.mj_step(self.model, self.data)
 
-    def warnings(self) -> list[str]:
-        return [
-            f"{mujoco.mjtWarning(i).name}: {w.count}" for i, w in enumerate(self.data.warning) if w.number
-        ]
-
 
 class _BatchStepper(_Stepper):
     def __init__(self, qcm: QuarterCarModel, nsim: int, nthread: int):
@@ -187,13 +179,9 @@ class _BatchStepper(_Stepper):
         self.qacc = self.batch.bind("qacc")
         self.ctrl = self.batch.bind("ctrl")
         self.mocap_pos = self.batch.bind("mocap_pos")
-        self._warning = self.batch.bind("warning") if "warning" in mujoco.batch.DATA_FIELDS else None
 
     def step(self) -> None:
         self.batch.step()
-
-    def warnings(self) -> list[str]:
-        return []
 
 
 def _electrical(elemrd: Elemrd | None, x, v, yield_force, current, full: bool) -> dict[str, np.ndarray]:
