@@ -70,7 +70,7 @@ def identify_back_emf(params: ElemrdParams) -> tuple[float, float]:
     bench = params.bench
     (a1, a2), (e1, e2) = bench.emf_amplitude, bench.emf_rms
     f = bench.emf_frequency
-    target = (e2 / e1) * 1.0  # measured ratio of RMS EMF
+    target = e2 / e1  # measured ratio of RMS EMF
     linear = a2 / a1  # a constant ke would give exactly this ratio
 
     def mismatch(half_period: float) -> float:

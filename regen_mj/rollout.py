@@ -242,10 +242,17 @@ def _simulate(
     dh, dsus = qcm.heave_dof, qcm.suspension_dof
     ie, it, im = qcm.elemrd_actuator, qcm.tire_actuator, qcm.carrier_mocap
 
-    # Start at static equilibrium over the road height at x = 0.
+    # All roads share one grid that must cover the run, x in [0, u T].
+    spacing, origin = roads[0].spacing, roads[0].start
+    if any(r.spacing != spacing or r.start != origin or r.nx != roads[0].nx for r in roads):
+        raise ParameterError("batched roads must share spacing, start and length")
+    end = u * (config.nsteps - 1) * dt
+    if origin > 0 or roads[0].end < end:
+        raise ParameterError(
+            f"road covers x = {origin:g} to {roads[0].end:g} m; the run needs 0 to {end:g} m"
+        )
     road_grid = np.stack([r.heights for r in roads], axis=1)  # (nx, nroads)
-    spacing = roads[0].spacing
-    z0 = road_grid[0, road_index]
+    z0 = np.array([r.height_at(0.0) for r in roads])[road_index]
     stepper.qpos[:, ih] = z0
     stepper.qpos[:, isus] = 0.0
     stepper.qvel[:, :] = 0.0
@@ -293,8 +300,9 @@ def _simulate(
         n = min(BLOCK_STEPS, nsteps - start)
         k = np.arange(start, start + n)
         position = u * k * dt  # contact patch x [m]
-        j = np.minimum((position / spacing).astype(np.int64), road_grid.shape[0] - 2)
-        w = (position - j * spacing) / spacing
+        grid = (position - origin) / spacing
+        j = np.minimum(grid.astype(np.int64), road_grid.shape[0] - 2)
+        w = grid - j  # in [0, 1]: the coverage check above keeps x inside the road
         block_road = road_grid[j] * (1.0 - w)[:, None] + road_grid[j + 1] * w[:, None]
         block_road = block_road[:, road_index]  # (n, nsim)
         for j_step in range(n):
@@ -327,13 +335,13 @@ def _simulate(
         b_x, b_v, b_a = b_qpos[:n, :, isus], b_qvel[:n, :, dsus], b_qacc[:n, :, dh]
         x, v = b_x, b_v
         signals = {
-            "road_height": b_road[:n],
-            "body_position": b_zs[:n],
-            "wheel_position": b_zs[:n] - x,
+            "road_height": b_road,
+            "body_position": b_zs,
+            "wheel_position": b_zs - x,
             "suspension_deflection": x,
             "suspension_velocity": v,
             "body_acceleration": b_a,
-            "dynamic_tire_load": kt * (b_zs[:n] - x - b_road[:n]),
+            "dynamic_tire_load": kt * (b_zs - x - b_road),
             "coil_current": b_i[:n],
             "force": b_f[:n],
             "power_dissipated": b_f[:n] * v,

@@ -144,3 +144,15 @@ def test_rig_rejects_bad_input():
         run_rig(ElemrdParams(), current=2.0, frequency=5.0, amplitude=0.01)
     with pytest.raises(ParameterError, match="amplitude"):
         run_rig(ElemrdParams(), current=0.0, frequency=5.0, amplitude=0.0)
+
+
+def test_metrics_helpers():
+    """Catches a psi with the weights swapped or a PSD normalisation off by the one-sided factor."""
+    from regen_mj.metrics import psi, welch_psd
+
+    assert psi(0.9, 1.1, 1.0, 1.0) == pytest.approx(0.65 * 0.1 - 0.35 * 0.1)
+    dt, amplitude = 1e-3, 0.3
+    t = np.arange(200_000) * dt
+    freq, power = welch_psd(amplitude * np.sin(2 * np.pi * 2.0 * t), dt)
+    assert np.trapezoid(power, freq) == pytest.approx(amplitude**2 / 2, rel=0.02)
+    assert freq[np.argmax(power)] == pytest.approx(2.0, abs=0.06)

@@ -53,18 +53,16 @@ def test_same_seed_same_bits():
 
 def test_log_is_consistent():
     """Catches signals logged at mismatched times or with the wrong definition: the road the
-    tire saw is the profile at x = u t, DTL = Kt (zt - zr), P = F v, and the ELEMRD parts add up."""
+    tire saw is the profile at x = u t, the ELEMRD parts add up to the applied force, and the
+    logged acceleration is the one the integrator applied. (The tire force and the sensors are
+    checked against MuJoCo's own actuator forces in tests/test_model.py.)"""
     config = RunConfig(duration=2.0, warmup=0.0, seed=2)
     vehicle = VehicleParams()
     result = run(ConstantCurrent(0.5), config, vehicle)
     log = {k: v[:, 0] for k, v in result.log.items()}
     road = make_road(config)
     np.testing.assert_allclose(log["road_height"], road.height_at(config.speed * result.time), atol=1e-12)
-    kt = vehicle.car.tire_stiffness
-    np.testing.assert_allclose(log["dynamic_tire_load"], kt * (log["wheel_position"] - log["road_height"]))
-    np.testing.assert_allclose(log["suspension_deflection"], log["body_position"] - log["wheel_position"],
-                               atol=1e-15)
-    np.testing.assert_allclose(log["power_dissipated"], log["force"] * log["suspension_velocity"])
+    # The ELEMRD parts logged per block add up to the force applied in the step.
     np.testing.assert_allclose(log["force"], log["force_viscous"] + log["force_mr"] + log["force_em"]
                                + log["force_cogging"], atol=1e-9)
     # SMA is the acceleration that the step applied: the velocity change over one step.
@@ -133,6 +131,19 @@ def test_elemrd_rejects_unstable_timestep():
     """Catches a silent explicit-integration blow-up of the MR pre-yield slope."""
     with pytest.raises(ParameterError, match="dt"):
         run(ConstantCurrent(1.0), RunConfig(duration=1.0, warmup=0.0, dt=1.5e-3))
+
+
+def test_road_must_cover_the_run():
+    """Catches a caller's road read from the wrong origin or silently extrapolated past its end."""
+    from regen_mj.road import RoadProfile
+
+    short = RoadProfile(spacing=0.01, heights=np.zeros(1001), start=-50.0)  # -50 .. -40 m
+    with pytest.raises(ParameterError, match="road covers"):
+        run(PassiveDamper(), RunConfig(duration=2.0, warmup=0.0), road=short)
+    shifted = RoadProfile(spacing=0.01, heights=np.linspace(0.0, 0.1, 10001), start=-50.0)
+    result = run(PassiveDamper(), RunConfig(duration=2.0, warmup=0.0), road=shifted)
+    np.testing.assert_allclose(result.log["road_height"][:, 0], shifted.height_at(20.0 * result.time),
+                               atol=1e-12)
 
 
 def test_bad_config_rejected():
