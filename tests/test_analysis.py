@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,7 +29,6 @@ from regen_mj.analysis import (
 from regen_mj.params import ParameterError, QuarterCarParams
 from regen_mj.road import RoadSpec
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "wei2025.toml"
 CAR = QuarterCarParams()
 SPEED = 20.0  # [m/s], the paper's study speed
 DAMPING = 1500.0  # [N s/m], the paper's passive damper
@@ -199,14 +196,12 @@ def test_paper_car_values(record_property):
     assert "modes_hz" not in white
 
 
-def test_table8_passive_row_difference_is_reported(record_property):
+def test_table8_passive_row_difference_is_reported(record_property, reference):
     """Reports how far the paper's Table 8 passive row is from the exact theory (printed and
     recorded; equality is not asserted: the paper used one finite simulated realisation). Fails
     if the reference file lacks the passive row or its columns, so the comparison cannot
     silently vanish."""
-    if not REFERENCE.exists():
-        pytest.skip(f"paper reference {REFERENCE} is absent: nothing to compare with")
-    table = tomllib.loads(REFERENCE.read_text())["table8"]
+    table = reference["table8"]
     paper = dict(zip(table["columns"], table["passive"]))
     report = analytic_report(CAR, DAMPING, RoadSpec(road_class="C"), SPEED)
     lines = []
