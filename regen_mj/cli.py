@@ -137,7 +137,7 @@ def _elemrd_for_load(args: argparse.Namespace, vehicle: VehicleParams, default: 
     """The ELEMRD with --load applied; without --load, the file's load_resistance, else ``default``."""
     import tomllib
 
-    from .rollout import elemrd_params_for_load
+    from .params import elemrd_params_for_load
 
     if args.load is not None:
         return elemrd_params_for_load(args.load, vehicle.elemrd)

@@ -223,3 +223,21 @@ def load_vehicle(path: str | Path) -> VehicleParams:
             message = f"parameter file {str(path)!r}: {message}"
         raise ParameterError(message) from None
     return VehicleParams(car=car, elemrd=elemrd)
+
+
+def elemrd_params_for_load(load: str | float, base: ElemrdParams | None = None) -> ElemrdParams:
+    """ELEMRD parameters for a load given as "open", "matched" (Ra = R0) or ohms."""
+    base = base or ElemrdParams()
+    if isinstance(load, str):
+        key = load.strip().lower()
+        if key == "open":
+            return base.with_load(math.inf)
+        if key == "matched":
+            return base.with_load(base.coil_resistance)
+        try:
+            load = float(key)
+        except ValueError:
+            raise ParameterError(f"load {load!r}: accepted are open, matched or a resistance > 0 ohm") from None
+    if not (load > 0):
+        raise ParameterError(f"load {load!r}: accepted are open, matched or a resistance > 0 ohm")
+    return base.with_load(float(load))

@@ -24,7 +24,7 @@ import numpy as np
 from .control import Controller, Observation
 from .elemrd import Elemrd
 from .model import QuarterCarModel, build_quarter_car
-from .params import ElemrdParams, ParameterError, VehicleParams
+from .params import ParameterError, VehicleParams
 from .metrics import MetricAccumulator
 from .road import RoadProfile, RoadSpec, generate_profile
 
@@ -426,21 +426,3 @@ def run_batch(
     qcm = build_quarter_car(vehicle, road=roads[0], timestep=config.dt)
     stepper = _BatchStepper(qcm, len(seeds), nthread)
     return _simulate(qcm, stepper, controller, config, roads, road_index, seeds, record, progress)
-
-
-def elemrd_params_for_load(load: str | float, base: ElemrdParams | None = None) -> ElemrdParams:
-    """ELEMRD parameters for a load given as "open", "matched" (Ra = R0) or ohms."""
-    base = base or ElemrdParams()
-    if isinstance(load, str):
-        key = load.strip().lower()
-        if key == "open":
-            return base.with_load(math.inf)
-        if key == "matched":
-            return base.with_load(base.coil_resistance)
-        try:
-            load = float(key)
-        except ValueError:
-            raise ParameterError(f"load {load!r}: accepted are open, matched or a resistance > 0 ohm") from None
-    if not (load > 0):
-        raise ParameterError(f"load {load!r}: accepted are open, matched or a resistance > 0 ohm")
-    return base.with_load(float(load))
