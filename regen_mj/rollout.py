@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass, field, fields
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import mujoco
 import mujoco.batch
@@ -27,6 +27,7 @@ from .model import QuarterCarModel, build_quarter_car
 from .params import ParameterError, VehicleParams
 from .metrics import MetricAccumulator
 from .road import RoadProfile, RoadSpec, generate_profile
+from .strut import StrutDrive
 
 BLOCK_STEPS = 256  # steps gathered before a reduction (small enough to stay in cache)
 PROGRESS_MIN_STEPS = 200_000  # show a progress bar for runs at least this long (if stderr is a tty)
@@ -108,6 +109,21 @@ LOG_SIGNALS = (
     "power_coil",  # [W]
     "power_dissipated",  # F v [W]
 )
+
+
+@dataclass(frozen=True)
+class Block:
+    """One block of consecutive steps, handed to a ``sink`` while the run goes.
+
+    The arrays are the engine's reused buffers: read or copy them inside the call, do not keep them.
+    """
+
+    start: int  # index of the block's first step
+    time: np.ndarray  # (n,) [s]
+    travel: np.ndarray  # (n,) contact patch x along the road [m]
+    qpos: np.ndarray  # (n, nsim, nq) before each step
+    qvel: np.ndarray  # (n, nsim, nv) before each step
+    signals: dict[str, np.ndarray]  # every LOG_SIGNALS entry, (n, nsim)
 
 
 @dataclass
@@ -220,22 +236,14 @@ def _simulate(
     seeds: list[int],
     record: bool,
     progress: bool | None,
+    sink: Callable[[Block], None] | None = None,
 ) -> Rollout:
     nsim, dt, u = stepper.nsim, config.dt, config.speed
+    full_signals = record or sink is not None
     vehicle = qcm.vehicle
     kt = vehicle.car.tire_stiffness
-    if controller.output not in ("current", "force"):
-        raise ParameterError(f"controller output {controller.output!r}: accepted are 'current', 'force'")
-    elemrd = Elemrd(vehicle.elemrd) if controller.output == "current" else None
-    if elemrd is not None:
-        car = vehicle.car
-        limit = elemrd.max_stable_timestep(
-            car.sprung_mass * car.unsprung_mass / (car.sprung_mass + car.unsprung_mass))
-        if dt > limit:
-            raise ParameterError(
-                f"timestep dt = {dt!r} s: accepted range for the ELEMRD is 0 < dt <= {limit:.3g} s "
-                f"(explicit MR pre-yield slope C1_max / sign_velocity; raise sign_velocity or lower dt)"
-            )
+    drive = StrutDrive(vehicle, controller.output, nsim, dt)
+    elemrd = drive.elemrd
     controller.reset(nsim, dt)
 
     ih, isus = qcm.heave_qpos, qcm.suspension_qpos
@@ -273,10 +281,6 @@ def _simulate(
     first_metric_step = int(math.ceil(config.warmup / dt - 1e-9))
     metrics = MetricAccumulator(nsim)
     logs: dict[str, list[np.ndarray]] = {name: [] for name in LOG_SIGNALS} if record else {}
-    lag = vehicle.elemrd.mr_time_constant
-    lag_alpha = 1.0 - math.exp(-dt / lag) if lag > 0 else 1.0
-    yield_state = np.zeros(nsim)
-    imax = vehicle.elemrd.max_current
     ctrl = stepper.ctrl
     mocap_x = stepper.mocap_pos[:, im, :1]
 
@@ -309,19 +313,10 @@ def _simulate(
             zr = block_road[j_step]
             observation.road_height = zr
             observation.time = (start + j_step) * dt
-            command = controller(observation)
+            force = drive.step(controller(observation), deflection, velocity)
             if elemrd is not None:
-                current = np.clip(command, 0.0, imax)
-                target = elemrd.yield_force(current)
-                if lag > 0:
-                    yield_state += lag_alpha * (target - yield_state)
-                else:
-                    yield_state = target
-                force = elemrd.force(deflection, velocity, yield_state)
-                b_i[j_step] = current
-                b_y[j_step] = yield_state
-            else:
-                force = command
+                b_i[j_step] = drive.current
+                b_y[j_step] = drive.yield_force
             ctrl[:, ie] = force
             ctrl[:, it] = zr
             mocap_x[:, 0] = position[j_step]
@@ -346,13 +341,16 @@ def _simulate(
             "force": b_f[:n],
             "power_dissipated": b_f[:n] * v,
         }
-        signals.update(_electrical(elemrd, x, v, b_y[:n], b_i[:n], full=record))
+        signals.update(_electrical(elemrd, x, v, b_y[:n], b_i[:n], full=full_signals))
         lo = max(first_metric_step - start, 0)
         if lo < n:
             metrics.add({key: value[lo:] for key, value in signals.items()})
         if record:
             for name in LOG_SIGNALS:
                 logs[name].append(np.array(signals[name]))
+        if sink is not None:
+            sink(Block(start=start, time=time[start:start + n], travel=position, qpos=b_qpos[:n],
+                       qvel=b_qvel[:n], signals=signals))
         if bar is not None:
             bar.update(n)
         if not np.all(np.isfinite(stepper.qpos)):
@@ -381,8 +379,12 @@ def run(
     record: bool = True,
     progress: bool | None = None,
     road: RoadProfile | None = None,
+    sink: Callable[[Block], None] | None = None,
 ) -> Rollout:
-    """One rollout on an `MjData`. ``road`` overrides the profile drawn from ``config.seed``."""
+    """One rollout on an `MjData`. ``road`` overrides the profile drawn from ``config.seed``.
+
+    ``sink`` (optional) is called with every `Block` of steps as the run goes (streaming logs).
+    """
     config = config or RunConfig()
     vehicle = vehicle or VehicleParams()
     profile = road if road is not None else make_road(config)
@@ -390,7 +392,7 @@ def run(
     stepper = _SingleStepper(qcm)
     return _simulate(
         qcm, stepper, controller, config, [profile], np.zeros(1, dtype=np.int64), [config.seed],
-        record, progress,
+        record, progress, sink,
     )
 
 
@@ -404,6 +406,7 @@ def run_batch(
     nthread: int = 0,
     record: bool = False,
     progress: bool | None = None,
+    sink: Callable[[Block], None] | None = None,
 ) -> Rollout:
     """Many rollouts at once on `mujoco.batch.Batch`.
 
@@ -425,4 +428,4 @@ def run_batch(
     road_index = np.array([unique.index(s) for s in seeds], dtype=np.int64)
     qcm = build_quarter_car(vehicle, road=roads[0], timestep=config.dt)
     stepper = _BatchStepper(qcm, len(seeds), nthread)
-    return _simulate(qcm, stepper, controller, config, roads, road_index, seeds, record, progress)
+    return _simulate(qcm, stepper, controller, config, roads, road_index, seeds, record, progress, sink)

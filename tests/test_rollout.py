@@ -156,3 +156,19 @@ def test_bad_config_rejected():
         ConstantCurrent(2.0)
     with pytest.raises(ParameterError, match="damping"):
         PassiveDamper(-1.0)
+
+
+def test_sink_sees_every_step_as_the_log_does():
+    """The streaming hook gets each step once, in order, with the same values as the full log."""
+    config = RunConfig(duration=0.4, warmup=0.1)
+    blocks = []
+    result = run(ConstantCurrent(0.7), config, sink=lambda b: blocks.append(
+        (b.start, b.time.copy(), b.travel.copy(), b.qpos.copy(), {k: v.copy() for k, v in b.signals.items()})))
+    assert [b[0] for b in blocks] == list(range(0, config.nsteps, 256))
+    np.testing.assert_array_equal(np.concatenate([b[1] for b in blocks]), result.time)
+    np.testing.assert_allclose(np.concatenate([b[2] for b in blocks]), config.speed * result.time, rtol=1e-12)
+    qpos = np.concatenate([b[3] for b in blocks])
+    assert qpos.shape == (config.nsteps, 1, 2)
+    np.testing.assert_array_equal(qpos[:, :, 0], result.log["body_position"])
+    for name, values in result.log.items():
+        np.testing.assert_array_equal(np.concatenate([b[4][name] for b in blocks]), values, err_msg=name)
