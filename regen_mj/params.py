@@ -25,6 +25,21 @@ class ParameterError(ValueError):
     """A parameter is outside its accepted range, or a parameter file is malformed."""
 
 
+def read_toml(path: str | Path, what: str = "parameter file") -> dict[str, Any]:
+    """The table of a TOML file; ParameterError naming ``what`` and the file if it cannot be read."""
+    where = f"{what} {str(path)!r}"
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"{where} does not exist") from None
+    except IsADirectoryError:
+        raise ParameterError(f"{where} is a folder") from None
+    except OSError as exc:
+        raise ParameterError(f"{where} cannot be read: {exc.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"{where} is not valid TOML: {exc}") from None
+
+
 def _check_positive(obj: Any, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
@@ -200,14 +215,7 @@ def load_vehicle(path: str | Path) -> VehicleParams:
     unknown key, bad value or TOML syntax error.
     """
     path = Path(path)
-    try:
-        table = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError(f"parameter file {str(path)!r} does not exist") from None
-    except OSError as exc:
-        raise ParameterError(f"parameter file {str(path)!r} cannot be read: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"parameter file {str(path)!r} is not valid TOML: {exc}") from None
+    table = read_toml(path)
     unknown = set(table) - {"car", "elemrd"}
     if unknown:
         raise ParameterError(
