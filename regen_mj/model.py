@@ -78,7 +78,8 @@ class QuarterCarModel:
         return float(self.model.opt.timestep)
 
 
-def _lookup(model: mujoco.MjModel, objtype: mujoco.mjtObj, name: str) -> int:
+def lookup(model: mujoco.MjModel, objtype: mujoco.mjtObj, name: str) -> int:
+    """Index of the element ``name`` of type ``objtype``; ParameterError if the model has none."""
     index = mujoco.mj_name2id(model, objtype, name)
     if index < 0:
         raise ParameterError(f"model has no {objtype.name[6:].lower()} named {name!r}")
@@ -163,7 +164,7 @@ def build_quarter_car(
     spec.geom("road").pos = [field.x_center, 0.0, field.base]
     model = spec.compile()
 
-    joint = lambda n: _lookup(model, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
+    joint = lambda n: lookup(model, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
     heave, suspension = joint("heave"), joint("suspension")
     return QuarterCarModel(
         model=model,
@@ -172,8 +173,37 @@ def build_quarter_car(
         suspension_qpos=int(model.jnt_qposadr[suspension]),
         heave_dof=int(model.jnt_dofadr[heave]),
         suspension_dof=int(model.jnt_dofadr[suspension]),
-        elemrd_actuator=_lookup(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "elemrd"),
-        tire_actuator=_lookup(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "tire"),
-        carrier_mocap=int(model.body_mocapid[_lookup(model, mujoco.mjtObj.mjOBJ_BODY, "carrier")]),
-        keyframe=_lookup(model, mujoco.mjtObj.mjOBJ_KEY, STATIC_KEYFRAME),
+        elemrd_actuator=lookup(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "elemrd"),
+        tire_actuator=lookup(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "tire"),
+        carrier_mocap=int(model.body_mocapid[lookup(model, mujoco.mjtObj.mjOBJ_BODY, "carrier")]),
+        keyframe=lookup(model, mujoco.mjtObj.mjOBJ_KEY, STATIC_KEYFRAME),
     )
+
+
+def refill_road(model: mujoco.MjModel, road: RoadProfile) -> None:
+    """Write ``road`` into the compiled model's road heightfield, as `build_quarter_car` would.
+
+    For a new road on the same grid each episode (dm-control tasks): ``hfield_data``, the
+    elevation ``hfield_size[2]`` and the road geom's position are replaced in place, so the model
+    afterwards equals one compiled with ``road=road``. Physics never reads the heightfield (the
+    tire reads the profile), so this only changes what is drawn; a renderer that already holds the
+    heightfield must upload it again (``mujoco.mjr_uploadHField``).
+
+    Raises ParameterError if the road's grid (sample count or extent) differs from the compiled one.
+    """
+    hfield = lookup(model, mujoco.mjtObj.mjOBJ_HFIELD, "road")
+    geom = lookup(model, mujoco.mjtObj.mjOBJ_GEOM, "road")
+    nrow, ncol = int(model.hfield_nrow[hfield]), int(model.hfield_ncol[hfield])
+    field = hfield_data(road, nrow=nrow)
+    half_length = float(model.hfield_size[hfield, 0])
+    if field.ncol != ncol or not math.isclose(field.half_length, half_length, rel_tol=1e-12, abs_tol=1e-12) \
+            or not math.isclose(field.x_center, float(model.geom_pos[geom, 0]), rel_tol=1e-12, abs_tol=1e-12):
+        raise ParameterError(
+            f"road of {field.ncol} samples over x = {road.start:g} to {road.end:g} m: accepted is the "
+            f"compiled heightfield's grid, {ncol} samples over x = "
+            f"{float(model.geom_pos[geom, 0]) - half_length:g} to {float(model.geom_pos[geom, 0]) + half_length:g} m"
+        )
+    start = int(model.hfield_adr[hfield])
+    model.hfield_data[start:start + nrow * ncol] = field.data.ravel()
+    model.hfield_size[hfield, 2] = field.elevation
+    model.geom_pos[geom] = [field.x_center, 0.0, field.base]

@@ -59,8 +59,11 @@ class StrutDrive:
         """The strut force [N] for ``command`` at deflection x [m] and velocity v [m/s], (nsim,)."""
         if self.elemrd is None:
             return command
-        self.current = np.clip(command, 0.0, self._max_current)
-        target = self.elemrd.yield_force(self.current)
+        # np.maximum/np.minimum give np.clip's values (NaN included) without its Python-level
+        # overhead (about 8 us a call on (1,) arrays, paid every physics step), and the current
+        # is already in range, so C1(I) is the table lookup of Elemrd.yield_force without its clip.
+        self.current = np.minimum(np.maximum(command, 0.0), self._max_current)
+        target = np.interp(self.current, self.elemrd.yield_current, self.elemrd.yield_force_table)
         if self._lag:
             self.yield_force = self.yield_force + self._lag_alpha * (target - self.yield_force)
         else:

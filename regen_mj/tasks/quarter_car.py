@@ -1,0 +1,643 @@
+"""The quarter-car domain: ELEMRD suspension tasks in the dm_control suite's shape.
+
+`Physics` is the quarter car of `regen_mj.model.build_quarter_car` (models/quarter_car.xml) with
+the strut force law of the rollout engine applied before every physics sub-step: the command the
+agent sets (coil current [A], or a strut force [N]) is held over the control step while the
+ELEMRD force, the road height under the contact patch and the carrier's travel are recomputed
+each MuJoCo step exactly as `regen_mj.rollout` does, so a controller gives the same trajectory
+here as in ``regen-mj run``. Tasks: ``ride`` (an ISO 8608 road, redrawn every episode) and
+``bump`` (a cosine bump at a random distance). See docs/tasks.md.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import wrapper
+from dm_control.rl import control
+from dm_env import specs
+
+from ..analysis import road_input_power, stationary_rms
+from ..control import Observation
+from ..model import QuarterCarModel, build_quarter_car, refill_road
+from ..params import ParameterError, VehicleParams
+from ..road import RoadProfile, RoadSpec
+from ..rollout import ROAD_MARGIN, RunConfig, make_road
+from ..strut import OUTPUTS, StrutDrive
+from .registry import TaggedTasks
+
+DEFAULT_TIMESTEP = 5e-4  # physics timestep [s], the rollout engine's default (docs/simulation.md)
+DEFAULT_CONTROL_TIMESTEP = 5e-3  # agent step [s]: 10 physics steps, 200 Hz
+RIDE_TIME_LIMIT = 10.0  # [s]
+BUMP_TIME_LIMIT = 3.0  # [s]
+ROAD_SEED_HIGH = 2**31 - 1  # episode road seeds are drawn from [0, ROAD_SEED_HIGH)
+
+MEASURED = (
+    "body_acceleration",  # zs'' [m/s^2], over the last physics step (accelerometer, gravity removed)
+    "wheel_acceleration",  # zt'' [m/s^2], over the last physics step
+    "suspension_deflection",  # zs - zt from static equilibrium [m]
+    "suspension_velocity",  # v = zs' - zt' [m/s]
+    "body_velocity",  # zs' [m/s] (integrated body accelerometer)
+    "wheel_velocity",  # zt' [m/s] (integrated wheel accelerometer)
+)
+PRIVILEGED_PREFIX = "privileged/"
+PRIVILEGED = (
+    "tire_deflection",  # zt - zr from static equilibrium [m]
+    "road_height",  # zr under the contact patch [m]
+    "body_position",  # zs from static equilibrium [m]
+)
+REWARD_TERMS = ("comfort", "road_holding", "energy")
+DEFAULT_REWARD_WEIGHTS = {"comfort": 0.45, "road_holding": 0.45, "energy": 0.1}
+
+SUITE = TaggedTasks()
+
+
+class Physics(dm_mujoco.Physics):
+    """The quarter car with its strut drive. Accessors return (1,) arrays [SI], copies.
+
+    Build with `Physics.from_vehicle`. ``set_command`` holds the agent's command; ``step(n)``
+    runs n MuJoCo steps, each one preceded by what `regen_mj.rollout` does before its mj_step:
+    road height under the patch into the tire actuator's ctrl, the carrier mocap to x = u k dt,
+    the strut force from `regen_mj.strut.StrutDrive` (held command, current state) into the
+    ``elemrd`` actuator. Step k is counted as an integer so x and t are u k dt and k dt exactly.
+
+    As in the rollout engine, accelerations belong to the last physics step (MuJoCo's qacc at the
+    state before it), and derived mjData fields (xpos, sensordata) describe the state before the
+    last sub-step; call ``forward()`` before rendering if 0.5 ms matters.
+    """
+
+    # -- construction --------------------------------------------------------------------------
+    @classmethod
+    def from_vehicle(cls, vehicle: VehicleParams | None = None, *, road: RoadProfile, speed: float,
+                     timestep: float = DEFAULT_TIMESTEP, action: str = "current") -> Physics:
+        """Compile the quarter car over ``road`` (its grid fixes the heightfield) at ``speed`` [m/s].
+
+        ``action``: "current" (the ELEMRD coil current [A]) or "force" (an ideal strut force [N],
+        no ELEMRD: the passive reference damper and other ``output = "force"`` controllers).
+        """
+        if action not in OUTPUTS:
+            raise ParameterError(f"action = {action!r}: accepted are 'current', 'force'")
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+            raise ParameterError(f"speed = {speed!r}: accepted range is a finite number > 0 [m/s]")
+        qcm = build_quarter_car(vehicle, road=road, timestep=timestep)
+        physics = cls.from_model(wrapper.MjModel(qcm.model))
+        physics._configure(qcm, float(speed), action)
+        physics.start_episode(road)
+        return physics
+
+    def _configure(self, qcm: QuarterCarModel, speed: float, action: str) -> None:
+        self._qcm = qcm
+        self._speed = speed
+        self._dt = float(self.model.opt.timestep)
+        self._drive = StrutDrive(qcm.vehicle, action, 1, self._dt)
+        self._elemrd = self._drive.elemrd
+        self._command = np.zeros(1)
+        self._force = np.zeros(1)
+        self._body_acc = np.zeros(1)  # zs'' of the last physics step, updated in place
+        self._sus_acc = np.zeros(1)  # (zs - zt)'' of the last physics step
+        self._step_index = 0
+        self._records: dict[str, np.ndarray] = {}
+        self._buffer = np.empty((7, 1))  # per-sub-step records of the last step call, reused
+        self._bind()
+
+    def _bind(self) -> None:
+        """Live (1, ...) views on mjData, the layout the rollout engine's steppers give."""
+        raw = self.data.ptr
+        self._raw = raw
+        self._qpos = raw.qpos[None, :]
+        self._qvel = raw.qvel[None, :]
+        self._qacc = raw.qacc[None, :]
+        self._ctrl = raw.ctrl[None, :]
+        self._mocap_x = raw.mocap_pos[None, :, :][:, self._qcm.carrier_mocap, :1]
+        q = self._qcm
+        self._deflection = self._qpos[:, q.suspension_qpos]
+        self._velocity = self._qvel[:, q.suspension_dof]
+
+    def copy(self, share_model: bool = False) -> Physics:
+        """A copy with its own mjData, strut state, road and episode position."""
+        new = super().copy(share_model=share_model)
+        new._configure(self._qcm, self._speed, self._drive.output)
+        new._set_road_arrays(self._road, self._travel, self._road_heights)
+        new._step_index = self._step_index
+        new._command[:] = self._command
+        new._force[:] = self._force
+        new._body_acc[:] = self._body_acc
+        new._sus_acc[:] = self._sus_acc
+        new._drive.current = self._drive.current.copy()
+        new._drive.yield_force = self._drive.yield_force.copy()
+        new._buffer = self._buffer.copy()
+        names = ("suspension_deflection", "suspension_velocity", "body_position", "road_height",
+                 "force", "yield_force", "body_acceleration")
+        if self._records:
+            n = self._records["force"].size
+            new._records = dict(zip(names, new._buffer[:, :n]))
+        return new
+
+    # -- episode -------------------------------------------------------------------------------
+    def start_episode(self, road: RoadProfile) -> None:
+        """Static equilibrium over ``road`` at x = 0, no current, heightfield refilled.
+
+        The same start as `regen_mj.rollout`: keyframe ``static_equilibrium``, heave = road height
+        at x = 0, no velocity, no MR current or yield force. Nothing is uploaded to a renderer
+        unless one already exists.
+        """
+        q = self._qcm
+        refill_road(self.model.ptr, road)
+        if self._contexts is not None:  # a renderer holds the old heightfield
+            hfield = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_HFIELD, "road")
+            with self._contexts.gl.make_current() as ctx:
+                ctx.call(mujoco.mjr_uploadHField, self.model.ptr, self._contexts.mujoco.ptr, hfield)
+        # The rollout's road lookup, vectorised over every step the road covers (same float ops):
+        # x_k = u k dt, zr_k = h[j] (1 - w) + h[j + 1] w with j = floor((x_k - x0) / dx).
+        u, dt = self._speed, self._dt
+        nsteps = int(math.floor(road.end / (u * dt) + 1e-9)) + 1
+        k = np.arange(nsteps)
+        travel = u * k * dt
+        travel = travel[travel <= road.end]
+        grid = (travel - road.start) / road.spacing
+        j = np.minimum(grid.astype(np.int64), road.nx - 2)
+        w = grid - j
+        heights = road.heights[:, None]
+        zr = heights[j] * (1.0 - w)[:, None] + heights[j + 1] * w[:, None]  # (nsteps, 1)
+        self._set_road_arrays(road, travel, zr)
+
+        mujoco.mj_resetDataKeyframe(self.model.ptr, self._raw, q.keyframe)
+        self._qpos[:, q.heave_qpos] = road.height_at(0.0)
+        self._qpos[:, q.suspension_qpos] = 0.0
+        self._qvel[:, :] = 0.0
+        self._drive.reset()
+        self._step_index = 0
+        self._command[:] = 0.0
+        self._force[:] = 0.0
+        self._body_acc[:] = 0.0
+        self._sus_acc[:] = 0.0
+        self._records = {}
+
+    def _set_road_arrays(self, road: RoadProfile, travel: np.ndarray, heights: np.ndarray) -> None:
+        if road.start > 0 or travel.size < 2:
+            raise ParameterError(
+                f"road covers x = {road.start:g} to {road.end:g} m: accepted is a road from x <= 0 "
+                "covering at least two physics steps"
+            )
+        self._road = road
+        self._travel = travel  # (K,) x of the contact patch at step k [m]
+        self._road_heights = heights  # (K, 1) zr at step k [m]
+
+    # -- stepping ------------------------------------------------------------------------------
+    def set_command(self, command: Any) -> None:
+        """Hold ``command`` (shape (1,): coil current [A] or strut force [N]) until the next call."""
+        value = np.asarray(command, dtype=np.float64)
+        if value.size != 1 or value.ndim > 1 or not math.isfinite(value.flat[0]):
+            raise ParameterError(
+                f"action = {command!r}: accepted is one finite {self.action} value, shape (1,)"
+            )
+        self._command[0] = value.flat[0]
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` physics steps with the held command, the force recomputed before each."""
+        nstep = int(nstep)
+        k0 = self._step_index
+        if k0 + nstep >= self._travel.size:
+            raise ParameterError(
+                f"episode step {k0 + nstep} at x = {self._speed * (k0 + nstep) * self._dt:.3f} m: "
+                f"the road ends at x = {self._road.end:g} m (accepted are steps < {self._travel.size})"
+            )
+        q = self._qcm
+        ie, it, dh, dsus = q.elemrd_actuator, q.tire_actuator, q.heave_dof, q.suspension_dof
+        model, raw, drive, command = self.model.ptr, self._raw, self._drive, self._command
+        ctrl, qacc, mocap_x = self._ctrl, self._qacc, self._mocap_x
+        deflection, velocity = self._deflection, self._velocity
+        zs = self._qpos[:, q.heave_qpos]
+        travel, heights = self._travel, self._road_heights
+        if self._buffer.shape[1] < nstep:
+            self._buffer = np.empty((7, nstep))
+        rec_x, rec_v, rec_zs, rec_zr, rec_f, rec_y, rec_a = self._buffer[:, :nstep]
+        with self.check_invalid_state():
+            for i in range(nstep):
+                zr = heights[k0 + i]
+                force = drive.step(command, deflection, velocity)
+                ctrl[:, ie] = force
+                ctrl[:, it] = zr
+                mocap_x[:, 0] = travel[k0 + i]
+                rec_x[i], rec_v[i], rec_zs[i], rec_zr[i] = deflection[0], velocity[0], zs[0], zr[0]
+                rec_f[i], rec_y[i] = force[0], drive.yield_force[0]
+                mujoco.mj_step(model, raw)
+                self._body_acc[:] = qacc[:, dh]
+                self._sus_acc[:] = qacc[:, dsus]
+                rec_a[i] = self._body_acc[0]
+        self._force[:] = force
+        self._step_index = k0 + nstep
+        self._records = {"suspension_deflection": rec_x, "suspension_velocity": rec_v,
+                         "body_position": rec_zs, "road_height": rec_zr, "force": rec_f,
+                         "yield_force": rec_y, "body_acceleration": rec_a}  # views of _buffer
+
+    def last_interval(self) -> dict[str, np.ndarray]:
+        """Signals of each physics sub-step of the last ``step`` call, (n,) arrays [SI].
+
+        The state before each sub-step with the force applied over it, and the acceleration it
+        gave, sampled as `regen_mj.rollout`'s log is: body_acceleration [m/s^2],
+        dynamic_tire_load Kt (zt - zr) [N], power_regenerated i^2 Ra [W], force [N],
+        suspension_deflection [m], suspension_velocity [m/s]. Empty arrays before the first step.
+        """
+        r = self._records
+        if not r:
+            empty = np.zeros(0)
+            return {k: empty for k in ("body_acceleration", "dynamic_tire_load", "power_regenerated",
+                                       "force", "suspension_deflection", "suspension_velocity")}
+        kt = self._qcm.vehicle.car.tire_stiffness
+        x, v = r["suspension_deflection"].copy(), r["suspension_velocity"].copy()
+        if self._elemrd is None:
+            power = np.zeros_like(v)
+        else:
+            power = self._elemrd.damping_parts(x, v, r["yield_force"])[2]
+        return {
+            "body_acceleration": r["body_acceleration"].copy(),
+            "dynamic_tire_load": kt * (r["body_position"] - x - r["road_height"]),
+            "power_regenerated": power,
+            "force": r["force"].copy(),
+            "suspension_deflection": x,
+            "suspension_velocity": v,
+        }
+
+    # -- what the controllers of regen_mj.control see -------------------------------------------
+    def controller_observation(self) -> Observation:
+        """The `regen_mj.control.Observation` the rollout engine would give at this step (live views)."""
+        q = self._qcm
+        k = self._step_index
+        return Observation(
+            body_position=self._qpos[:, q.heave_qpos],
+            suspension_deflection=self._deflection,
+            suspension_velocity=self._velocity,
+            body_velocity=self._qvel[:, q.heave_dof],
+            body_acceleration=self._body_acc,
+            road_height=self._road_heights[k],
+            time=k * self._dt,
+        )
+
+    # -- named accessors -----------------------------------------------------------------------
+    @property
+    def vehicle(self) -> VehicleParams:
+        return self._qcm.vehicle
+
+    @property
+    def action(self) -> str:
+        """"current" or "force": what `set_command` takes."""
+        return self._drive.output
+
+    @property
+    def speed(self) -> float:
+        """Vehicle speed u [m/s]."""
+        return self._speed
+
+    @property
+    def road(self) -> RoadProfile:
+        """This episode's road profile."""
+        return self._road
+
+    @property
+    def step_index(self) -> int:
+        """Physics steps k since the episode began (t = k dt)."""
+        return self._step_index
+
+    def action_spec(self) -> specs.BoundedArray:
+        """Coil current in [0, I_max] A, or strut force within the elemrd actuator's ctrlrange [N]."""
+        if self.action == "current":
+            low, high, name = 0.0, self.vehicle.elemrd.max_current, "coil_current"
+        else:
+            low, high = (float(v) for v in self.model.ptr.actuator_ctrlrange[self._qcm.elemrd_actuator])
+            name = "strut_force"
+        return specs.BoundedArray((1,), np.float64, np.full(1, low), np.full(1, high), name=name)
+
+    def travel(self) -> float:
+        """x of the contact patch along the road, u k dt [m]."""
+        return float(self._travel[self._step_index])
+
+    def body_position(self) -> np.ndarray:
+        """zs from static equilibrium [m], (1,)."""
+        return self._qpos[:, self._qcm.heave_qpos].copy()
+
+    def wheel_position(self) -> np.ndarray:
+        """zt from static equilibrium [m], (1,)."""
+        q = self._qcm
+        return self._qpos[:, q.heave_qpos] - self._qpos[:, q.suspension_qpos]
+
+    def suspension_deflection(self) -> np.ndarray:
+        """SWS zs - zt from static equilibrium [m], (1,)."""
+        return self._deflection.copy()
+
+    def suspension_velocity(self) -> np.ndarray:
+        """v = zs' - zt' [m/s], (1,)."""
+        return self._velocity.copy()
+
+    def body_velocity(self) -> np.ndarray:
+        """zs' [m/s], (1,)."""
+        return self._qvel[:, self._qcm.heave_dof].copy()
+
+    def wheel_velocity(self) -> np.ndarray:
+        """zt' [m/s], (1,)."""
+        return self._qvel[:, self._qcm.heave_dof] - self._velocity
+
+    def body_acceleration(self) -> np.ndarray:
+        """SMA zs'' over the last physics step [m/s^2], (1,); zero at the start of an episode."""
+        return self._body_acc.copy()
+
+    def wheel_acceleration(self) -> np.ndarray:
+        """zt'' over the last physics step [m/s^2], (1,)."""
+        return self._body_acc - self._sus_acc
+
+    def road_height(self) -> np.ndarray:
+        """zr under the contact patch now [m], (1,)."""
+        return self._road_heights[self._step_index].copy()
+
+    def tire_deflection(self) -> np.ndarray:
+        """zt - zr from static equilibrium [m], (1,); positive when the tire unloads."""
+        return self.wheel_position() - self._road_heights[self._step_index]
+
+    def dynamic_tire_load(self) -> np.ndarray:
+        """DTL Kt (zt - zr) [N], (1,)."""
+        return self.vehicle.car.tire_stiffness * self.tire_deflection()
+
+    def strut_force(self) -> np.ndarray:
+        """F applied over the last physics step [N] (paper sign: F v >= 0 damps), (1,)."""
+        return self._force.copy()
+
+    def coil_current(self) -> np.ndarray:
+        """MR coil current applied over the last physics step, after clipping [A], (1,)."""
+        return self._drive.current.copy()
+
+    def power_regenerated(self) -> np.ndarray:
+        """Power into the generator's load i^2 Ra at the current state [W], (1,); 0 for "force"."""
+        if self._elemrd is None:
+            return np.zeros(1)
+        return self._elemrd.damping_parts(self._deflection, self._velocity, self._drive.yield_force)[2]
+
+
+class SuspensionTask(control.Task):
+    """Common part of the quarter-car tasks: command, observations, reward.
+
+    Reward per control step, in [0, 1], the weighted sum of three terms each averaged over the
+    physics sub-steps of the step (`Physics.last_interval`):
+
+    * comfort = exp(-(a / a_s)^2 / 2), a the sprung-mass acceleration [m/s^2];
+    * road_holding = exp(-(DTL / F_s)^2 / 2), DTL = Kt (zt - zr) [N];
+    * energy = min(P / P_s, 1), P = i^2 Ra the power into the generator's load [W]
+      (0 with ``action="force"``: no ELEMRD).
+
+    The scales a_s, F_s, P_s are set by each task; the weights default to 0.45, 0.45, 0.1.
+
+    Parameters
+    ----------
+    random : int, numpy RandomState or None
+        Decides every episode's road (through a road seed drawn per episode).
+    privileged : bool
+        Also observe ``privileged/tire_deflection``, ``privileged/road_height`` and
+        ``privileged/body_position``, which a car cannot measure (full-state controllers).
+    road_seed : int or None
+        Fix the road: every episode drives on the road of this seed (evaluation on one road).
+    reward_weights : dict or None
+        Weights of "comfort", "road_holding", "energy" (>= 0, summing to 1).
+    """
+
+    def __init__(self, *, random: Any = None, privileged: bool = False, road_seed: int | None = None,
+                 reward_weights: dict[str, float] | None = None,
+                 scales: dict[str, float]):
+        if not isinstance(random, np.random.RandomState):
+            random = np.random.RandomState(random)
+        self._random = random
+        self.privileged = bool(privileged)
+        if road_seed is not None and not (isinstance(road_seed, (int, np.integer))
+                                          and not isinstance(road_seed, bool) and road_seed >= 0):
+            raise ParameterError(f"road_seed = {road_seed!r}: accepted is None or an integer >= 0")
+        self._fixed_road_seed = None if road_seed is None else int(road_seed)
+        self.road_seed: int | None = None  # the seed of the current episode's road
+        self.reward_weights = _check_weights(reward_weights)
+        for name, value in scales.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0")
+        self.scales = dict(scales)
+
+    @property
+    def random(self) -> np.random.RandomState:
+        """The task's random state (dm_control convention)."""
+        return self._random
+
+    def make_road(self, seed: int) -> RoadProfile:  # pragma: no cover - abstract
+        """The road of one episode, drawn from ``numpy.random.default_rng(seed)``."""
+        raise NotImplementedError
+
+    # -- dm_control Task -----------------------------------------------------------------------
+    def initialize_episode(self, physics: Physics) -> None:
+        if self._fixed_road_seed is not None:
+            self.road_seed = self._fixed_road_seed
+        else:
+            self.road_seed = int(self._random.randint(0, ROAD_SEED_HIGH))
+        physics.start_episode(self.make_road(self.road_seed))
+
+    def before_step(self, action: Any, physics: Physics) -> None:
+        physics.set_command(action)
+
+    def action_spec(self, physics: Physics) -> specs.BoundedArray:
+        return physics.action_spec()
+
+    # No observation_spec: control.Environment infers it from get_observation, which keeps
+    # environment_kwargs={"flat_observation": True} working (an explicit spec would override it).
+
+    def observation_keys(self) -> tuple[str, ...]:
+        """Keys of the observation dict, in order: measured, then privileged ones if enabled."""
+        privileged = tuple(PRIVILEGED_PREFIX + k for k in PRIVILEGED) if self.privileged else ()
+        return MEASURED + privileged
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        obs = collections.OrderedDict()
+        for key in MEASURED:
+            obs[key] = getattr(physics, key)()
+        if self.privileged:
+            for key in PRIVILEGED:
+                obs[PRIVILEGED_PREFIX + key] = getattr(physics, key)()
+        return obs
+
+    def reward_terms(self, physics: Physics) -> collections.OrderedDict:
+        """Each reward term in [0, 1] over the last control step (zeros before the first step)."""
+        signals = physics.last_interval()
+        if signals["force"].size == 0:
+            return collections.OrderedDict((k, 0.0) for k in REWARD_TERMS)
+        n = signals["force"].size
+        a = signals["body_acceleration"] / self.scales["comfort_scale"]
+        f = signals["dynamic_tire_load"] / self.scales["holding_scale"]
+        p = signals["power_regenerated"] / self.scales["power_scale"]
+        # ndarray.sum / n rather than np.mean, np.minimum/maximum rather than np.clip: same
+        # values, a fraction of the Python overhead on these short arrays.
+        return collections.OrderedDict((
+            ("comfort", float(np.exp(-0.5 * a * a).sum()) / n),
+            ("road_holding", float(np.exp(-0.5 * f * f).sum()) / n),
+            ("energy", float(np.minimum(np.maximum(p, 0.0), 1.0).sum()) / n),
+        ))
+
+    def get_reward(self, physics: Physics) -> float:
+        terms = self.reward_terms(physics)
+        return float(sum(self.reward_weights[k] * terms[k] for k in REWARD_TERMS))
+
+    def get_termination(self, physics: Physics) -> None:
+        return None  # episodes end at the time limit
+
+
+def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
+    if weights is None:
+        return dict(DEFAULT_REWARD_WEIGHTS)
+    if not isinstance(weights, dict) or set(weights) != set(REWARD_TERMS):
+        raise ParameterError(
+            f"reward_weights = {weights!r}: accepted is a dict with keys {', '.join(REWARD_TERMS)}")
+    out = {}
+    for key in REWARD_TERMS:
+        value = weights[key]
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            raise ParameterError(f"reward_weights[{key!r}] = {value!r}: accepted range is >= 0")
+        out[key] = float(value)
+    if not math.isclose(sum(out.values()), 1.0, rel_tol=0, abs_tol=1e-9):
+        raise ParameterError(
+            f"reward_weights sum to {sum(out.values())!r}: accepted is a sum of 1 (reward in [0, 1])")
+    return out
+
+
+class Ride(SuspensionTask):
+    """Ride on an ISO 8608 random road, redrawn every episode (`regen_mj.rollout.make_road`).
+
+    The episode's road is exactly the road of ``regen-mj run --seed S`` for the same speed,
+    duration (the time limit), timestep and road options, with S = ``task.road_seed``.
+    Reward scales (defaults): a_s and F_s are the exact stationary RMS of SMA and DTL of the
+    passive reference car (``car.passive_damping``) on this road class and speed
+    (`regen_mj.analysis.stationary_rms`), so the passive car scores about
+    1 / sqrt(2) per term; P_s is the mean power the road puts into the car,
+    pi^2 Kt Gd(n0) n0^2 u (`regen_mj.analysis.road_input_power`), the most a damper could
+    harvest on average.
+    """
+
+    def __init__(self, config: RunConfig, vehicle: VehicleParams, **kwargs: Any):
+        self.config = config
+        car = vehicle.car
+        scales = dict(kwargs.pop("scales", {}) or {})
+        if "comfort_scale" not in scales or "holding_scale" not in scales:
+            reference = stationary_rms(car, car.passive_damping, config.road, config.speed)
+            scales.setdefault("comfort_scale", reference.sma_rms)
+            scales.setdefault("holding_scale", reference.dtl_rms)
+        scales.setdefault("power_scale", road_input_power(car, config.road, config.speed))
+        super().__init__(scales=scales, **kwargs)
+
+    def make_road(self, seed: int) -> RoadProfile:
+        return make_road(self.config, seed)
+
+
+class Bump(SuspensionTask):
+    """One cosine bump on a flat road, at a distance drawn every episode.
+
+    Road: ``z(x) = h (1 - cos(2 pi (x - x0) / L)) / 2`` for x0 <= x <= x0 + L, else 0, sampled on
+    the grid u dt like the ride road; x0 is drawn uniformly from ``start_range`` each episode so a
+    policy must react to what it measures rather than learn when the bump comes.
+    Reward scales (defaults): a_s = 2 m/s^2, F_s = 1000 N, P_s = 100 W (the order of the passive
+    car's RMS values over the default bump episode; docs/tasks.md).
+    """
+
+    def __init__(self, config: RunConfig, *, height: float, length: float,
+                 start_range: tuple[float, float], **kwargs: Any):
+        self.config = config
+        for name, value in (("bump height", height), ("bump length", length)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0 [m]")
+        lo, hi = (float(v) for v in start_range)
+        road_end = config.speed * config.duration
+        if not (0 <= lo <= hi and hi + length <= road_end):
+            raise ParameterError(
+                f"bump start_range = {start_range!r} m: accepted is 0 <= low <= high with the bump "
+                f"ending on the episode's road (high + length <= u T = {road_end:g} m)"
+            )
+        self.height, self.length, self.start_range = float(height), float(length), (lo, hi)
+        scales = dict(kwargs.pop("scales", {}) or {})
+        scales.setdefault("comfort_scale", 2.0)
+        scales.setdefault("holding_scale", 1000.0)
+        scales.setdefault("power_scale", 100.0)
+        super().__init__(scales=scales, **kwargs)
+        self.bump_start: float | None = None  # x0 of the current episode [m]
+
+    def make_road(self, seed: int) -> RoadProfile:
+        rng = np.random.default_rng(seed)
+        lo, hi = self.start_range
+        self.bump_start = float(rng.uniform(lo, hi)) if hi > lo else lo
+        return bump_profile(self.config, self.height, self.length, self.bump_start)
+
+
+def bump_profile(config: RunConfig, height: float, length: float, start: float) -> RoadProfile:
+    """The cosine bump road over [0, u T + margin] on the spacing of ``config`` [m]."""
+    # The grid `make_road` gives the ride road (generate_profile's sample count rule).
+    dx = config.profile_spacing
+    nx = max(math.ceil((config.speed * config.duration + ROAD_MARGIN) / dx - 1e-9), 1) + 1
+    x = np.arange(nx) * dx
+    phase = np.clip((x - start) / length, 0.0, 1.0)
+    heights = 0.5 * height * (1.0 - np.cos(2.0 * np.pi * phase))
+    return RoadProfile(spacing=dx, heights=heights, start=0.0)
+
+
+def _episode_config(time_limit: float, speed: float, timestep: float, road: RoadSpec | None,
+                    road_spacing: float | None) -> RunConfig:
+    if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
+        raise ParameterError(
+            f"time_limit = {time_limit!r} s: accepted range is a finite number > 0 (the road is "
+            "generated for the whole episode)")
+    return RunConfig(speed=speed, duration=float(time_limit), dt=timestep, warmup=0.0,
+                     road=road if road is not None else RoadSpec(), road_spacing=road_spacing)
+
+
+def _environment(physics: Physics, task: SuspensionTask, time_limit: float,
+                 environment_kwargs: dict[str, Any] | None) -> control.Environment:
+    kwargs = dict(environment_kwargs or {})
+    if "control_timestep" not in kwargs and "n_sub_steps" not in kwargs:
+        kwargs["control_timestep"] = DEFAULT_CONTROL_TIMESTEP
+    return control.Environment(physics, task, time_limit=time_limit, **kwargs)
+
+
+@SUITE.add("benchmarking")
+def ride(time_limit: float = RIDE_TIME_LIMIT, random: Any = None, *, road_class: str = "C",
+         speed: float = 20.0, road: RoadSpec | None = None, road_spacing: float | None = None,
+         timestep: float = DEFAULT_TIMESTEP, vehicle: VehicleParams | None = None,
+         action: str = "current", privileged: bool = False, road_seed: int | None = None,
+         reward_weights: dict[str, float] | None = None, scales: dict[str, float] | None = None,
+         environment_kwargs: dict[str, Any] | None = None) -> control.Environment:
+    """The ride task: an ISO 8608 road of ``road_class`` (or the full ``road`` spec) at ``speed``.
+
+    ``road`` overrides ``road_class``; ``scales`` may set ``comfort_scale`` [m/s^2],
+    ``holding_scale`` [N], ``power_scale`` [W]. See `Ride` and `SuspensionTask`.
+    """
+    vehicle = vehicle or VehicleParams()
+    spec = road if road is not None else RoadSpec(road_class=road_class)
+    config = _episode_config(time_limit, speed, timestep, spec, road_spacing)
+    task = Ride(config, vehicle, random=random, privileged=privileged, road_seed=road_seed,
+                reward_weights=reward_weights, scales=scales)
+    physics = Physics.from_vehicle(vehicle, road=make_road(config, 0), speed=speed,
+                                   timestep=timestep, action=action)
+    return _environment(physics, task, time_limit, environment_kwargs)
+
+
+@SUITE.add("benchmarking")
+def bump(time_limit: float = BUMP_TIME_LIMIT, random: Any = None, *, height: float = 0.05,
+         length: float = 2.5, start_range: tuple[float, float] = (5.0, 10.0), speed: float = 10.0,
+         road_spacing: float | None = None, timestep: float = DEFAULT_TIMESTEP,
+         vehicle: VehicleParams | None = None, action: str = "current", privileged: bool = False,
+         road_seed: int | None = None, reward_weights: dict[str, float] | None = None,
+         scales: dict[str, float] | None = None,
+         environment_kwargs: dict[str, Any] | None = None) -> control.Environment:
+    """The bump task: a cosine bump ``height`` [m] high and ``length`` [m] long at ``speed`` [m/s].
+
+    The bump starts at x0 drawn uniformly from ``start_range`` [m] each episode. See `Bump`.
+    """
+    vehicle = vehicle or VehicleParams()
+    config = _episode_config(time_limit, speed, timestep, None, road_spacing)
+    task = Bump(config, height=height, length=length, start_range=start_range, random=random,
+                privileged=privileged, road_seed=road_seed, reward_weights=reward_weights,
+                scales=scales)
+    physics = Physics.from_vehicle(vehicle, road=bump_profile(config, height, length, start_range[0]),
+                                   speed=speed, timestep=timestep, action=action)
+    return _environment(physics, task, time_limit, environment_kwargs)
