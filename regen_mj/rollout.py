@@ -124,6 +124,10 @@ class Block:
     qpos: np.ndarray  # (n, nsim, nq) before each step
     qvel: np.ndarray  # (n, nsim, nv) before each step
     signals: dict[str, np.ndarray]  # every LOG_SIGNALS entry, (n, nsim)
+    # The compiled model that ran, and the mocap positions before each step (n, nsim, nmocap, 3)
+    # [m], so a sink can pose every body with mj_kinematics (viewer, MCAP log).
+    model: mujoco.MjModel | None = None
+    mocap_pos: np.ndarray | None = None
 
 
 @dataclass
@@ -349,8 +353,11 @@ def _simulate(
             for name in LOG_SIGNALS:
                 logs[name].append(np.array(signals[name]))
         if sink is not None:
+            # Only the carrier's x moves (set above each step); the rest of mocap_pos is fixed.
+            b_mocap = np.repeat(stepper.mocap_pos[None], n, axis=0)
+            b_mocap[:, :, im, 0] = position[:, None]
             sink(Block(start=start, time=time[start:start + n], travel=position, qpos=b_qpos[:n],
-                       qvel=b_qvel[:n], signals=signals))
+                       qvel=b_qvel[:n], signals=signals, model=qcm.model, mocap_pos=b_mocap))
         if bar is not None:
             bar.update(n)
         if not np.all(np.isfinite(stepper.qpos)):
