@@ -1,0 +1,65 @@
+<!--
+  One corner of the full car: an unsprung mass on the suspension slide, its tire and its ELEMRD.
+
+  regen_mj.full_car.build_full_car attaches this file four times to the sprung body of
+  models/full_car.xml (MjSpec.attach into the frames fl, fr, rl, rr, prefixes fl_ fr_ rl_ rr_) and
+  writes every number from FullCarParams; the numbers here are the paper's quarter-car defaults
+  so the file also loads on its own.
+
+  Why it differs from the quarter car's wheel (models/quarter_car.xml):
+  * The wheel body's origin (where its mass sits) is level with the hinge axes of the body
+    (wheel body pos z = 0 in the body frame), and its rotational inertia is negligible, so the
+    MuJoCo full car linearises to the textbook 7-DOF model (wheels that move vertically only).
+    The tire and rim are drawn lower, by a visual offset.
+  * The tire acts at the site "hub" at that same height, not at the contact patch: a vertical
+    preload F0 applied a height H below the pitch and roll axes would add a geometric stiffness
+    -F0 H per corner (about 6 % of the pitch stiffness). The affine bias carries the fixed drop
+    from the hub to the patch, so force = Kt (ctrl - z_patch) with ctrl = road height, exactly as in
+    the quarter car. The builder points refsite at the world site "world_reference" (here it
+    names the hub itself only so that the file compiles alone).
+  qpos of the corner: suspension = zs - zt (deflection, positive in extension), 0 at equilibrium.
+-->
+<mujoco model="corner">
+  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
+  <default>
+    <default class="corner">
+      <joint type="slide" damping="0" armature="0"/>
+      <default class="corner_visual">
+        <geom contype="0" conaffinity="0" group="1" density="0"/>
+      </default>
+    </default>
+  </default>
+  <asset>
+    <material name="tire" rgba="0.08 0.08 0.08 1"/>
+    <material name="rim" rgba="0.75 0.75 0.78 1"/>
+    <material name="elemrd" rgba="0.85 0.55 0.15 1"/>
+  </asset>
+  <worldbody>
+    <body name="wheel" childclass="corner" pos="0 0 0">
+      <joint name="suspension" axis="0 0 -1" stiffness="19000" springref="0.185874"/>
+      <inertial pos="0 0 0" mass="40" diaginertia="1e-6 1e-6 1e-6"/>
+      <geom name="tire" class="corner_visual" type="cylinder" size="0.3 0.1" pos="0 0 -0.35"
+            euler="1.5708 0 0" material="tire"/>
+      <geom name="rim" class="corner_visual" type="cylinder" size="0.18 0.102" pos="0 0 -0.35"
+            euler="1.5708 0 0" material="rim"/>
+      <geom name="elemrd_rod" class="corner_visual" type="capsule" size="0.03 0.15" pos="0 0 -0.17"
+            material="elemrd"/>
+      <site name="hub" pos="0 0 0" size="0.02"/>
+      <site name="wheel_imu" pos="0 0 0" size="0.02"/>
+      <site name="contact_patch" pos="0 0 -0.65" size="0.02"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <general name="elemrd" joint="suspension" gear="-1" ctrlrange="-20000 20000"/>
+    <general name="tire" site="hub" refsite="hub" gear="0 0 1 0 0 0"
+             gainprm="200000" biastype="affine" biasprm="0 -200000 0"
+             ctrlrange="-1000 1000" forcerange="0 10000000"/>
+  </actuator>
+  <sensor>
+    <accelerometer name="wheel_accel" site="wheel_imu"/>
+    <jointpos name="suspension_deflection" joint="suspension"/>
+    <jointvel name="suspension_velocity" joint="suspension"/>
+    <actuatorfrc name="elemrd_force" actuator="elemrd"/>
+    <actuatorfrc name="tire_force" actuator="tire"/>
+  </sensor>
+</mujoco>

@@ -1,0 +1,152 @@
+"""The full car on the command line: ``regen-mj run|analytic --model full_car``.
+
+Kept apart from `regen_mj.cli` (which only calls the hooks here) so that the quarter-car commands
+are untouched: the options added are ``--model``, ``--track-coherence`` and ``--scenario``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from .params import ParameterError
+
+MODELS = ("quarter_car", "full_car")
+
+
+def add_model_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", default="quarter_car", choices=MODELS,
+                   help="quarter_car (default) or full_car (7 DOF, four ELEMRDs; --vehicle then takes "
+                        "[body], [corner.front], [corner.rear], [elemrd])")
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    """``run`` options of the full car (ignored by the quarter car)."""
+    add_model_option(p)
+    p.add_argument("--track-coherence", default="iso", choices=("iso", "none", "full"),
+                   help="full_car: left/right road coherence (iso: Loehe-Zehelein; none: independent; "
+                        "full: identical tracks) (default iso)")
+    p.add_argument("--scenario", default="iso", choices=("iso", "roll-bump", "pitch-step"),
+                   help="full_car: random ISO road, a bump under the left track, or a step under both "
+                        "tracks (default iso)")
+
+
+def is_full_car(args: argparse.Namespace) -> bool:
+    return getattr(args, "model", "quarter_car") == "full_car"
+
+
+def _file_sets(path: str | None, table_path: tuple[str, ...], key: str) -> bool:
+    if not path:
+        return False
+    table: Any = tomllib.loads(Path(path).read_text())
+    for name in table_path:
+        table = table.get(name, {}) if isinstance(table, dict) else {}
+    return isinstance(table, dict) and key in table
+
+
+def full_car_params(args: argparse.Namespace):
+    """FullCarParams from --vehicle (if any), with --load and --damping applied like the quarter car's:
+    a value the file sets wins over the command line's default."""
+    from .full_car import FullCarParams, load_full_car
+    from .params import elemrd_params_for_load
+
+    params = load_full_car(args.vehicle) if getattr(args, "vehicle", None) else FullCarParams()
+    load = getattr(args, "load", None)
+    if load is not None:
+        params = dataclasses.replace(params, elemrd=elemrd_params_for_load(load, params.elemrd))
+    elif not _file_sets(args.vehicle, ("elemrd",), "load_resistance"):
+        params = dataclasses.replace(params, elemrd=elemrd_params_for_load("matched", params.elemrd))
+    damping = getattr(args, "damping", None)
+    if damping is not None:
+        for axle in ("front", "rear"):
+            if not _file_sets(args.vehicle, ("corner", axle), "passive_damping"):
+                corner = dataclasses.replace(getattr(params, axle), passive_damping=float(damping))
+                params = dataclasses.replace(params, **{axle: corner})
+    return params
+
+
+def _controller(args: argparse.Namespace, params):
+    """--controller for the full car: full-car-lqr, or any quarter-car law once per axle."""
+    from . import cli
+    from .full_car_rollout import AxleControllers
+
+    if args.controller == "full-car-lqr":
+        from controllers.full_car_lqr import PAPER_WEIGHTS, FullCarLQR
+
+        unsupported = [flag for flag, (dest, _, _) in cli.CONTROLLER_OPTIONS.items()
+                       if dest not in ("q1", "q2", "q3") and getattr(args, dest, None) is not None]
+        if unsupported or getattr(args, "weights", None):
+            raise ParameterError(f"controller 'full-car-lqr' takes --q1, --q2, --q3 and --active; got "
+                                 f"{', '.join(unsupported + (['--weights'] if args.weights else []))}")
+        weights = {k: (getattr(args, k) if getattr(args, k) is not None else v) for k, v in PAPER_WEIGHTS.items()}
+        return FullCarLQR(params, active=bool(args.active), **weights)
+    parts = []
+    for axle in ("front", "rear"):
+        vehicle = params.quarter_car(axle)
+        axle_args = argparse.Namespace(**{**vars(args), "damping": getattr(params, axle).passive_damping})
+        parts.append(cli._controller(axle_args, vehicle))
+    return AxleControllers(*parts)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``regen-mj run --model full_car``."""
+    from . import cli
+    from .full_car import CORNERS, check_timestep
+    from .full_car_rollout import run_full_car
+    from .rollout import RunConfig
+
+    if getattr(args, "html", None) or getattr(args, "mcap", None):
+        raise ParameterError("--html and --mcap: accepted for the quarter car only (the full-car "
+                             "engine streams Blocks to a sink from the Python API)")
+    params = full_car_params(args)
+    config = RunConfig(speed=args.speed, duration=args.duration, dt=args.dt, warmup=args.warmup,
+                       seed=args.seed, road=cli._road_spec(args))
+    check_timestep(config.dt, params)
+    limit = params.elemrd.max_current
+    if not (0 <= args.current <= limit):
+        raise ParameterError(f"current = {args.current!r} A: accepted range is 0 to {limit} A (the MR limit)")
+    controller = _controller(args, params)
+    result = run_full_car(controller, config, params, coherence=args.track_coherence,
+                          scenario=args.scenario, record=False)
+    summary = result.summary()
+    summary.update(model="full_car", track_coherence=args.track_coherence, scenario=args.scenario,
+                   vehicle=dataclasses.asdict(params))
+    if args.json:
+        print(cli._dumps(summary))
+        return 0
+    load = params.elemrd.load_resistance
+    road = (f"ISO 8608 class {config.road.road_class} road ({args.track_coherence} track coherence)"
+            if args.scenario == "iso" else f"{args.scenario} road")
+    print(f"full car, {road}, {config.speed:g} m/s, {config.duration:g} s at dt = {config.dt:g} s, seed "
+          f"{config.seed}; RMS over t >= {config.warmup:g} s; generator load "
+          f"{'open' if math.isinf(load) else f'{load:g} ohm'}; controller {controller.describe()['controller']}")
+    for key, unit in (("heave_acc_rms", "m/s^2"), ("pitch_acc_rms", "rad/s^2"), ("roll_acc_rms", "rad/s^2"),
+                      ("pitch_peak", "rad"), ("roll_peak", "rad"), ("power_dissipated_mean", "W"),
+                      ("power_regen_mean", "W")):
+        print(f"{key + ' [' + unit + ']':<32}{cli._fmt(summary[key]):>12}")
+    print(f"{'':<32}" + "".join(f"{c:>12}" for c in CORNERS))
+    for key, unit in (("sma_rms", "m/s^2"), ("sws_rms", "m"), ("sws_peak", "m"), ("dtl_rms", "N"),
+                      ("power_dissipated_mean", "W"), ("power_regen_mean", "W")):
+        print(f"{key + ' [' + unit + ']':<32}" + "".join(f"{cli._fmt(summary[f'{key}_{c}']):>12}" for c in CORNERS))
+    return 0
+
+
+def cmd_analytic(args: argparse.Namespace) -> int:
+    """``regen-mj analytic --model full_car [--modes]``: the 7-DOF modes (theory and MuJoCo)."""
+    from . import cli
+    from .full_car import load_full_car, modes_report, FullCarParams
+
+    params = load_full_car(args.vehicle) if args.vehicle else FullCarParams()
+    report = modes_report(params)
+    report["static_tire_load"] = params.static_tire_load.tolist()
+    report["static_suspension_deflection"] = params.static_suspension_deflection.tolist()
+    if args.json:
+        print(cli._dumps(report))
+    else:
+        for key, value in report.items():
+            print(f"{key:>30}  {value}")
+    return 0

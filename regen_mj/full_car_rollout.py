@@ -1,0 +1,494 @@
+"""Full-car rollouts: one `MjData` or a `mujoco.batch.Batch`, same code, bit-identical.
+
+The per-step protocol is the quarter car's (`regen_mj.rollout`): read the state, ask the
+controller for a command, turn it into strut forces with `StrutDrive`, write them and the road
+heights under the four patches to ``ctrl``, step. The four struts of nsim cars are driven as one
+vector of ``4 nsim`` struts in *corner-major* order (strut ``c * nsim + s`` is corner
+``CORNERS[c]`` of simulation s), so the front struts are the first half and the rear struts the
+second: a controller sees an `Observation` of 4 nsim struts, and `AxleControllers` hands each
+axle's contiguous half to its own quarter-car controller without copying.
+
+Roads: two tracks (`regen_mj.road_tracks`); the rear wheels run at x = u t, the fronts one
+wheelbase ahead (``rear_lag``), so the rears meet the fronts' profile L / u later. Scenarios:
+"iso" (random two-track road), "roll-bump" (a bump under the left track only), "pitch-step"
+(a step under both tracks, met by the fronts first).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Callable, Sequence
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from .control import Controller, Observation
+from .full_car import CORNERS, FullCarModel, FullCarParams, build_full_car, check_timestep
+from .metrics import MetricAccumulator, _per_sim_sum
+from .params import ParameterError, VehicleParams
+from .road import RoadProfile
+from .road_tracks import TwoTrackRoad, generate_tracks
+from .rollout import (BLOCK_STEPS, PROGRESS_MIN_STEPS, ROAD_MARGIN, Block, Rollout, RunConfig,
+                      _electrical)
+from .strut import StrutDrive
+
+SCENARIOS = ("iso", "roll-bump", "pitch-step")
+BUMP_HEIGHT = 0.05  # roll-bump: raised-cosine bump under the left track [m]
+BUMP_LENGTH = 1.0  # its length along the road [m]
+STEP_HEIGHT = 0.02  # pitch-step: step up under both tracks [m]
+STEP_RAMP = 0.05  # ramped over this length [m] (a sharper step only excites the wheel hop harder)
+EVENT_DELAY = 0.5  # the fronts meet the bump or step this long after the warm-up [s]
+
+BODY_SIGNALS = ("heave", "pitch", "roll", "heave_acc", "pitch_acc", "roll_acc")
+CORNER_SIGNALS = ("road_height", "suspension_deflection", "suspension_velocity", "body_acceleration",
+                  "dynamic_tire_load", "coil_current", "force", "power_dissipated", "power_load")
+
+
+class FullCarObservation(Observation):
+    """An `Observation` of 4 nsim struts (corner-major) plus the whole state, for full-car laws.
+
+    Strut fields: ``body_position``/``body_velocity``/``body_acceleration`` are the body point
+    above each corner (small-angle map ``z - x_c theta + y_c phi``), the suspension fields that
+    corner's slide, ``road_height`` the road under its patch. ``qpos`` (nsim, nq) and ``qvel``
+    (nsim, nv) are live views of the MuJoCo state (privileged, like the road)."""
+
+    __slots__ = ("qpos", "qvel", "nsim")
+
+
+class AxleControllers:
+    """One quarter-car controller per axle: ``front`` drives the fl and fr struts, ``rear`` rl, rr.
+
+    Each gets an `Observation` of its own 2 nsim struts (views into the full observation), so a
+    controller designed with its axle's quarter car (`FullCarParams.quarter_car`) runs as is."""
+
+    def __init__(self, front: Controller, rear: Controller):
+        if front.output != rear.output:
+            raise ParameterError(f"front and rear controllers must share an output, got "
+                                 f"{front.output!r} and {rear.output!r}")
+        self.front, self.rear = front, rear
+        self.output = front.output
+        self._parent: Observation | None = None
+        self._subs: tuple[Observation, Observation] | None = None
+        self._out = np.zeros(0)
+
+    def reset(self, nsim: int, dt: float) -> None:
+        if nsim % 2:
+            raise ParameterError(f"AxleControllers: {nsim} struts is not two axles' worth")
+        self.front.reset(nsim // 2, dt)
+        self.rear.reset(nsim // 2, dt)
+        self._parent, self._subs = None, None
+        self._out = np.zeros(nsim)
+
+    def _split(self, observation: Observation) -> tuple[Observation, Observation]:
+        half = len(observation.suspension_deflection) // 2
+        subs = []
+        for part in (slice(0, half), slice(half, 2 * half)):
+            subs.append(Observation(
+                body_position=observation.body_position[part],
+                suspension_deflection=observation.suspension_deflection[part],
+                suspension_velocity=observation.suspension_velocity[part],
+                body_velocity=observation.body_velocity[part],
+                body_acceleration=observation.body_acceleration[part],
+                road_height=observation.road_height[part]))
+        return subs[0], subs[1]
+
+    def __call__(self, observation: Observation) -> np.ndarray:
+        if observation is not self._parent:
+            self._parent, self._subs = observation, self._split(observation)
+        front, rear = self._subs
+        front.time = rear.time = observation.time
+        half = len(self._out) // 2
+        self._out[:half] = self.front(front)
+        self._out[half:] = self.rear(rear)
+        return self._out
+
+    def describe(self) -> dict[str, Any]:
+        return {"controller": "per-axle", "front": self.front.describe(), "rear": self.rear.describe()}
+
+
+def per_axle(params: FullCarParams, factory: Callable[[str, VehicleParams], Controller]) -> AxleControllers:
+    """`AxleControllers` from ``factory(axle, quarter_car_vehicle)`` for "front" and "rear"."""
+    return AxleControllers(factory("front", params.quarter_car("front")),
+                           factory("rear", params.quarter_car("rear")))
+
+
+def passive_controller(params: FullCarParams) -> AxleControllers:
+    """The reference passive dampers, each axle at its own ``passive_damping`` [N s/m]."""
+    from controllers.passive import PassiveDamper
+
+    return per_axle(params, lambda axle, v: PassiveDamper(getattr(params, axle).passive_damping))
+
+
+# --------------------------------------------------------------------------------------------
+# Roads
+# --------------------------------------------------------------------------------------------
+
+
+def road_length(config: RunConfig, params: FullCarParams) -> float:
+    """Profile length a run needs [m]: the rears cover [0, u T], the fronts one wheelbase more."""
+    return config.speed * config.duration + params.body.wheelbase + ROAD_MARGIN
+
+
+def _scenario_tracks(scenario: str, config: RunConfig, params: FullCarParams) -> TwoTrackRoad:
+    dx = config.profile_spacing
+    length = road_length(config, params)
+    nx = max(math.ceil(length / dx - 1e-9), 1) + 1
+    x = np.arange(nx) * dx
+    x0 = params.body.wheelbase + config.speed * (config.warmup + EVENT_DELAY)  # the fronts arrive
+    flat = np.zeros(nx)
+    if scenario == "roll-bump":
+        inside = (x >= x0) & (x <= x0 + BUMP_LENGTH)
+        bump = np.where(inside, 0.5 * BUMP_HEIGHT * (1.0 - np.cos(2.0 * math.pi * (x - x0) / BUMP_LENGTH)), 0.0)
+        left, right = bump, flat
+    else:
+        step = STEP_HEIGHT * np.clip((x - x0) / STEP_RAMP, 0.0, 1.0)
+        left = right = step
+    return TwoTrackRoad(left=RoadProfile(spacing=dx, heights=left), right=RoadProfile(spacing=dx, heights=right),
+                        coherence="custom", track=params.body.track_front)
+
+
+def make_tracks(config: RunConfig, params: FullCarParams, *, coherence: str = "iso",
+                scenario: str = "iso", seed: int | None = None) -> TwoTrackRoad:
+    """The two tracks of a run: ``config.road`` drawn from ``seed`` (default ``config.seed``) with
+    the left/right ``coherence``, or a deterministic ``scenario`` road."""
+    if scenario not in SCENARIOS:
+        raise ParameterError(f"scenario {scenario!r}: accepted are {', '.join(SCENARIOS)}")
+    if scenario != "iso":
+        return _scenario_tracks(scenario, config, params)
+    rng = np.random.default_rng(config.seed if seed is None else seed)
+    return generate_tracks(config.road, road_length(config, params), config.profile_spacing, rng,
+                           coherence=coherence, track=params.body.track_front)
+
+
+# --------------------------------------------------------------------------------------------
+# Engine
+# --------------------------------------------------------------------------------------------
+
+
+class _Single:
+    def __init__(self, fcm: FullCarModel):
+        self.model = fcm.model
+        self.data = mujoco.MjData(fcm.model)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, fcm.keyframe)
+        self.nsim = 1
+        self.qpos = self.data.qpos[None, :]
+        self.qvel = self.data.qvel[None, :]
+        self.qacc = self.data.qacc[None, :]
+        self.ctrl = self.data.ctrl[None, :]
+        self.mocap_pos = self.data.mocap_pos[None, :, :]
+
+    def step(self) -> None:
+        mujoco.mj_step(self.model, self.data)
+
+
+class _Batched:
+    def __init__(self, fcm: FullCarModel, nsim: int, nthread: int):
+        self.batch = mujoco.batch.Batch(fcm.model, nsim, nthread)
+        self.batch.reset(keyframe=fcm.keyframe)
+        self.nsim = nsim
+        self.qpos = self.batch.bind("qpos")
+        self.qvel = self.batch.bind("qvel")
+        self.qacc = self.batch.bind("qacc")
+        self.ctrl = self.batch.bind("ctrl")
+        self.mocap_pos = self.batch.bind("mocap_pos")
+
+    def step(self) -> None:
+        self.batch.step()
+
+
+def _strut_vehicle(params: FullCarParams) -> VehicleParams:
+    """The axle quarter car whose ELEMRD timestep limit is the tighter (smaller relative mass)."""
+    front, rear = params.quarter_car("front"), params.quarter_car("rear")
+    rel = lambda v: v.car.sprung_mass * v.car.unsprung_mass / (v.car.sprung_mass + v.car.unsprung_mass)  # noqa: E731
+    return front if rel(front) <= rel(rear) else rear
+
+
+def _corner_values(body: np.ndarray, cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
+    """Body point above each corner from (..., nsim, 3) [z, theta, phi] -> (..., 4, nsim)."""
+    z, th, ph = body[..., None, :, 0], body[..., None, :, 1], body[..., None, :, 2]
+    return z + cx[:, None] * th + cy[:, None] * ph
+
+
+class _CornerMap:
+    """`_corner_values` into a preallocated (4, nsim) array, the same operations in the same order
+    (so the same bits), without temporaries: it runs three times every physics step."""
+
+    def __init__(self, cx: np.ndarray, cy: np.ndarray, nsim: int):
+        self.cx, self.cy = cx[:, None].copy(), cy[:, None].copy()
+        self.t1, self.t2 = np.empty((4, nsim)), np.empty((4, nsim))
+
+    def __call__(self, rows: np.ndarray, out: np.ndarray) -> None:
+        np.multiply(self.cx, rows[:, 1], out=self.t1)
+        np.multiply(self.cy, rows[:, 2], out=self.t2)
+        np.add(rows[:, 0], self.t1, out=out)
+        np.add(out, self.t2, out=out)
+
+
+def _simulate(
+    fcm: FullCarModel,
+    stepper: _Single | _Batched,
+    controller: Controller,
+    config: RunConfig,
+    roads: Sequence[TwoTrackRoad],
+    road_index: np.ndarray,
+    seeds: list[int],
+    record: bool,
+    progress: bool | None,
+    sink: Callable[[Block], None] | None,
+    rear_lag: float | None,
+) -> Rollout:
+    params = fcm.params
+    nsim, dt, u = stepper.nsim, config.dt, config.speed
+    ns = 4 * nsim
+    full_signals = record or sink is not None
+    drive = StrutDrive(_strut_vehicle(params), controller.output, ns, dt)
+    elemrd = drive.elemrd
+    controller.reset(ns, dt)
+
+    lag = params.body.wheelbase if rear_lag is None else float(rear_lag)
+    if not (math.isfinite(lag) and lag >= 0):
+        raise ParameterError(f"rear_lag = {rear_lag!r} m: accepted range is a finite number >= 0")
+    spacing, origin, nx = roads[0].spacing, roads[0].start, roads[0].left.nx
+    if any(r.spacing != spacing or r.start != origin or r.left.nx != nx for r in roads):
+        raise ParameterError("batched roads must share spacing, start and length")
+    end = u * (config.nsteps - 1) * dt + lag
+    if origin > 0 or roads[0].end < end:
+        raise ParameterError(f"road covers x = {origin:g} to {roads[0].end:g} m; the run needs 0 to {end:g} m")
+    left = np.stack([r.left.heights for r in roads], axis=1)  # (nx, nroads)
+    right = np.stack([r.right.heights for r in roads], axis=1)
+    # Corner c reads track (left, right, left, right) at (front, front, rear, rear).
+    tracks = (left, right, left, right)
+    offsets = (lag, lag, 0.0, 0.0)
+
+    cx = -params.corner_x  # zs_c = z + cx theta + cy phi
+    cy = params.corner_y
+    kt = np.repeat(params.per_corner("tire_stiffness"), nsim)  # (4 nsim,) corner-major
+    ib, isq = fcm.body_qpos, fcm.suspension_qpos
+    db, dsq = fcm.body_dof, fcm.suspension_dof
+    ie, it, im = fcm.elemrd_actuator, fcm.tire_actuator, fcm.carrier_mocap
+    x_cg = params.body.cg_to_rear_axle  # the carrier (CoM) is b ahead of the rear patches
+    corner_map = _CornerMap(cx, cy, nsim)
+    # Slices (views, no copy) where heave, pitch, roll are consecutive, as the template has them.
+    consecutive = lambda idx: slice(int(idx[0]), int(idx[0]) + 3) if list(idx) == list(range(idx[0], idx[0] + 3)) else idx  # noqa: E731
+    body_q, body_d = consecutive(ib), consecutive(db)
+
+    def heights(j_step_x: np.ndarray, grid_values: np.ndarray) -> np.ndarray:
+        g = (j_step_x - origin) / spacing
+        j = np.minimum(g.astype(np.int64), nx - 2)
+        w = g - j
+        return grid_values[j] * (1.0 - w)[:, None] + grid_values[j + 1] * w[:, None]
+
+    zr0 = np.stack([heights(np.array([o]), t)[0][road_index] for t, o in zip(tracks, offsets)])  # (4, nsim)
+    stepper.qpos[:, :] = 0.0
+    stepper.qvel[:, :] = 0.0
+    # Start with the body plane fitted (least squares) through the four road heights at t = 0 and
+    # the suspensions at static deflection: the static equilibrium over that road when it has no
+    # warp (any two-track road with rear_lag = 0, identical tracks), else a transient in the warm-up.
+    # The roll column of the fit is orthogonal to heave and pitch, so the fit is the plane through
+    # the axle means plus the roll of the left-right differences (exactly 0 for identical tracks).
+    a, b = params.body.cg_to_front_axle, params.body.cg_to_rear_axle
+    tf, tr = params.body.track_front, params.body.track_rear
+    front_mean, rear_mean = 0.5 * (zr0[0] + zr0[1]), 0.5 * (zr0[2] + zr0[3])
+    stepper.qpos[:, ib[0]] = (b * front_mean + a * rear_mean) / (a + b)
+    stepper.qpos[:, ib[1]] = (rear_mean - front_mean) / (a + b)
+    stepper.qpos[:, ib[2]] = (tf * (zr0[0] - zr0[1]) + tr * (zr0[2] - zr0[3])) / (tf * tf + tr * tr)
+
+    strut = lambda: np.zeros(ns)  # noqa: E731
+    observation = FullCarObservation(
+        body_position=strut(), suspension_deflection=strut(), suspension_velocity=strut(),
+        body_velocity=strut(), body_acceleration=strut(), road_height=strut())
+    observation.qpos, observation.qvel, observation.nsim = stepper.qpos, stepper.qvel, nsim
+    o_zs = observation.body_position.reshape(4, nsim)
+    o_x = observation.suspension_deflection.reshape(4, nsim)
+    o_v = observation.suspension_velocity.reshape(4, nsim)
+    o_vs = observation.body_velocity.reshape(4, nsim)
+    o_as = observation.body_acceleration.reshape(4, nsim)
+    o_zr = observation.road_height.reshape(4, nsim)
+
+    nsteps = config.nsteps
+    time = np.arange(nsteps) * dt
+    first_metric_step = int(math.ceil(config.warmup / dt - 1e-9))
+    struts = MetricAccumulator(ns)
+    body_sums = {k: np.zeros(nsim) for k in ("heave_acc2", "pitch_acc2", "roll_acc2")}
+    body_peaks = {k: np.zeros(nsim) for k in ("heave", "pitch", "roll")}
+    nmetric = 0
+    logs: dict[str, list[np.ndarray]] = {}
+    ctrl, qpos, qvel, qacc = stepper.ctrl, stepper.qpos, stepper.qvel, stepper.qacc
+    mocap_x = stepper.mocap_pos[:, im, :1]
+
+    show = progress if progress is not None else (nsteps >= PROGRESS_MIN_STEPS and sys.stderr.isatty())
+    bar = None
+    if show:
+        from tqdm import tqdm
+
+        bar = tqdm(total=nsteps, unit="step", unit_scale=True, file=sys.stderr, leave=False)
+
+    b_qpos = np.empty((BLOCK_STEPS,) + qpos.shape)
+    b_qvel = np.empty((BLOCK_STEPS,) + qvel.shape)
+    b_qacc = np.empty((BLOCK_STEPS,) + qacc.shape)
+    b_f = np.empty((BLOCK_STEPS, ns))
+    b_i = np.zeros((BLOCK_STEPS, ns))
+    b_y = np.zeros((BLOCK_STEPS, ns))
+    for start in range(0, nsteps, BLOCK_STEPS):
+        n = min(BLOCK_STEPS, nsteps - start)
+        k = np.arange(start, start + n)
+        position = u * k * dt  # rear patches' x [m]
+        block_road = np.stack([heights(position + o, t)[:, road_index] for t, o in zip(tracks, offsets)],
+                              axis=1)  # (n, 4, nsim)
+        for j_step in range(n):
+            o_zr[:] = block_road[j_step]
+            observation.time = (start + j_step) * dt
+            o_x[:] = qpos[:, isq].T
+            o_v[:] = qvel[:, dsq].T
+            corner_map(qpos[:, body_q], o_zs)
+            corner_map(qvel[:, body_d], o_vs)
+            force = drive.step(controller(observation), observation.suspension_deflection,
+                               observation.suspension_velocity)
+            if elemrd is not None:
+                b_i[j_step] = drive.current
+                b_y[j_step] = drive.yield_force
+            ctrl[:, ie] = force.reshape(4, nsim).T
+            ctrl[:, it] = o_zr.T
+            mocap_x[:, 0] = position[j_step] + x_cg
+            b_qpos[j_step] = qpos
+            b_qvel[j_step] = qvel
+            b_f[j_step] = force
+            stepper.step()
+            b_qacc[j_step] = qacc
+            corner_map(qacc[:, body_d], o_as)
+        bq, bv, ba = b_qpos[:n], b_qvel[:n], b_qacc[:n]
+        zs = _corner_values(bq[:, :, ib], cx, cy).reshape(n, ns)
+        x = np.ascontiguousarray(bq[:, :, isq].transpose(0, 2, 1)).reshape(n, ns)
+        v = np.ascontiguousarray(bv[:, :, dsq].transpose(0, 2, 1)).reshape(n, ns)
+        acc = _corner_values(ba[:, :, db], cx, cy).reshape(n, ns)
+        zr = block_road.reshape(n, ns)
+        signals = {
+            "road_height": zr,
+            "suspension_deflection": x,
+            "suspension_velocity": v,
+            "body_acceleration": acc,
+            "dynamic_tire_load": kt * (zs - x - zr),
+            "coil_current": b_i[:n],
+            "force": b_f[:n],
+            "power_dissipated": b_f[:n] * v,
+        }
+        signals.update(_electrical(elemrd, x, v, b_y[:n], b_i[:n], full=full_signals))
+        body = {"heave": bq[:, :, ib[0]], "pitch": bq[:, :, ib[1]], "roll": bq[:, :, ib[2]],
+                "heave_acc": ba[:, :, db[0]], "pitch_acc": ba[:, :, db[1]], "roll_acc": ba[:, :, db[2]]}
+        lo = max(first_metric_step - start, 0)
+        if lo < n:
+            struts.add({key: value[lo:] for key, value in signals.items()})
+            nmetric += n - lo
+            for name in ("heave_acc", "pitch_acc", "roll_acc"):
+                body_sums[name + "2"] += _per_sim_sum(np.square(body[name][lo:]))
+            for name in ("heave", "pitch", "roll"):
+                np.maximum(body_peaks[name], np.max(np.abs(body[name][lo:]), axis=0), out=body_peaks[name])
+        if full_signals:
+            named = dict(body)
+            for name in CORNER_SIGNALS:
+                per = signals[name].reshape(n, 4, nsim)
+                for c, corner in enumerate(CORNERS):
+                    named[f"{name}_{corner}"] = per[:, c]
+            if record:
+                for name, value in named.items():
+                    logs.setdefault(name, []).append(np.array(value))
+            if sink is not None:
+                # Only the carrier's x moves (set each step); the rest of mocap_pos is fixed.
+                b_mocap = np.repeat(stepper.mocap_pos[None], n, axis=0)
+                b_mocap[:, :, im, 0] = (position + x_cg)[:, None]
+                sink(Block(start=start, time=time[start:start + n], travel=position + x_cg, qpos=bq,
+                           qvel=bv, signals=named, model=fcm.model, mocap_pos=b_mocap))
+        if bar is not None:
+            bar.update(n)
+        if not np.all(np.isfinite(qpos)):
+            raise ParameterError(f"simulation diverged before t = {(start + n) * dt:.3f} s: reduce dt (now {dt} s)")
+    if bar is not None:
+        bar.close()
+
+    per = {key: value.reshape(4, nsim) for key, value in struts.result().items()}
+    count = max(nmetric, 1)
+    metrics: dict[str, np.ndarray] = {
+        "heave_acc_rms": np.sqrt(body_sums["heave_acc2"] / count),
+        "pitch_acc_rms": np.sqrt(body_sums["pitch_acc2"] / count),
+        "roll_acc_rms": np.sqrt(body_sums["roll_acc2"] / count),
+        "heave_peak": body_peaks["heave"],
+        "pitch_peak": body_peaks["pitch"],
+        "roll_peak": body_peaks["roll"],
+    }
+    for c, corner in enumerate(CORNERS):
+        for key, out in (("sma_rms", "sma_rms"), ("sws_rms", "sws_rms"), ("sws_peak", "sws_peak"),
+                         ("dtl_rms", "dtl_rms"), ("power_dissipated_mean", "power_dissipated_mean"),
+                         ("power_regen_mean", "power_regen_mean"), ("power_coil_mean", "power_coil_mean")):
+            metrics[f"{out}_{corner}"] = per[key][c].copy()
+    for key in ("power_dissipated_mean", "power_regen_mean", "power_coil_mean"):
+        metrics[key] = per[key][0] + per[key][1] + per[key][2] + per[key][3]
+    log = {name: np.concatenate(parts, axis=0) for name, parts in logs.items()} if record else None
+    return Rollout(metrics=metrics, time=time, log=log, config=config, controller=controller.describe(),
+                   seeds=seeds)
+
+
+def run_full_car(
+    controller: Controller | None = None,
+    config: RunConfig | None = None,
+    params: FullCarParams | None = None,
+    *,
+    coherence: str = "iso",
+    scenario: str = "iso",
+    road: TwoTrackRoad | None = None,
+    rear_lag: float | None = None,
+    record: bool = True,
+    progress: bool | None = None,
+    sink: Callable[[Block], None] | None = None,
+) -> Rollout:
+    """One full-car rollout on an `MjData` (controller default: the passive dampers per axle).
+
+    ``road`` overrides the tracks drawn from ``config.seed``; ``rear_lag`` [m] (default: the
+    wheelbase) is how far behind the fronts the rears read the same tracks (0 for tests that want
+    the rear on the front's road). ``sink`` gets every `Block` (signals named ``<signal>_<corner>``
+    plus the body's heave, pitch, roll and their accelerations)."""
+    config = config or RunConfig()
+    params = params or FullCarParams()
+    check_timestep(config.dt, params)
+    controller = controller if controller is not None else passive_controller(params)
+    tracks = road if road is not None else make_tracks(config, params, coherence=coherence, scenario=scenario)
+    fcm = build_full_car(params, left=tracks.left, right=tracks.right, timestep=config.dt)
+    return _simulate(fcm, _Single(fcm), controller, config, [tracks], np.zeros(1, dtype=np.int64),
+                     [config.seed], record, progress, sink, rear_lag)
+
+
+def run_full_car_batch(
+    controller: Controller | None = None,
+    config: RunConfig | None = None,
+    params: FullCarParams | None = None,
+    *,
+    seeds: Sequence[int] | None = None,
+    nsim: int | None = None,
+    nthread: int = 0,
+    coherence: str = "iso",
+    scenario: str = "iso",
+    rear_lag: float | None = None,
+    record: bool = False,
+    progress: bool | None = None,
+    sink: Callable[[Block], None] | None = None,
+) -> Rollout:
+    """Many full-car rollouts on `mujoco.batch.Batch`; simulation i equals `run_full_car` with
+    ``seeds[i]`` bit for bit. Controller options may be arrays of 4 nsim (corner-major)."""
+    config = config or RunConfig()
+    params = params or FullCarParams()
+    check_timestep(config.dt, params)
+    controller = controller if controller is not None else passive_controller(params)
+    if seeds is None:
+        seeds = [config.seed] * (nsim or 1)
+    seeds = [int(s) for s in seeds]
+    if nsim is not None and nsim != len(seeds):
+        raise ParameterError(f"nsim = {nsim} but {len(seeds)} seeds given")
+    if not seeds:
+        raise ParameterError("run_full_car_batch needs at least one simulation")
+    unique = sorted(set(seeds))
+    roads = [make_tracks(config, params, coherence=coherence, scenario=scenario, seed=s) for s in unique]
+    road_index = np.array([unique.index(s) for s in seeds], dtype=np.int64)
+    fcm = build_full_car(params, left=roads[0].left, right=roads[0].right, timestep=config.dt)
+    return _simulate(fcm, _Batched(fcm, len(seeds), nthread), controller, config, roads, road_index,
+                     seeds, record, progress, sink, rear_lag)
