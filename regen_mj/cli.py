@@ -85,14 +85,51 @@ def _add_run(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _controller_names() -> list[str]:
+    from .control import controller_names
+
+    return controller_names()
+
+
+# Per-law options of `run`: flag -> the controller keyword it sets (see docs/control.md).
+CONTROLLER_OPTIONS = {
+    "--q1": ("q1", _positive, "LQR weight on sprung-mass acceleration"),
+    "--q2": ("q2", _nonnegative, "LQR weight on suspension deflection"),
+    "--q3": ("q3", _nonnegative, "LQR weight on tire deflection"),
+    "--kp": ("kp", _nonnegative, "PID proportional gain on body velocity [N s/m]"),
+    "--ki": ("ki", _nonnegative, "PID gain on the leaky integral of body velocity [N/m]"),
+    "--kd": ("kd", _nonnegative, "PID gain on body acceleration [kg], < ms"),
+    "--tau-i": ("tau_i", _positive, "PID integral leak time constant [s]"),
+    "--c-sky": ("c_sky", _nonnegative, "skyhook / hybrid sky damping [N s/m]"),
+    "--c-ground": ("c_ground", _nonnegative, "groundhook / hybrid ground damping [N s/m]"),
+}
+
+
+def _add_controller_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--weights", metavar="FILE",
+                   help="controller weights file (TOML, as `tune` writes; see docs/control.md)")
+    for flag, (dest, kind, text) in CONTROLLER_OPTIONS.items():
+        p.add_argument(flag, dest=dest, type=kind, default=None, help=text)
+    p.add_argument("--active", action="store_true",
+                   help="apply the law's desired force with an ideal actuator (no ELEMRD, no clipping)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="regen-mj", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     run = sub.add_parser("run", help="one rollout on an ISO 8608 road; prints the metrics")
-    run.add_argument("--controller", default="passive", help="passive or constant-current (default passive)")
+    run.add_argument("--controller", default=None,
+                     help=f"{', '.join(_controller_names())} (default: the --weights file's, else passive)")
     run.add_argument("--current", type=_nonnegative, default=0.0, help="ELEMRD coil current [A]")
+    _add_controller_options(run)
     _add_run(run)
+    _add_outputs(run)
+    from .full_car_cli import add_run_options as _add_full_car_run_options
+
+    _add_full_car_run_options(run)  # --model full_car, --track-coherence, --scenario
+
+    _add_replay_parsers(sub)
 
     compare = sub.add_parser(
         "compare", help="passive damper and the ELEMRD at fixed currents on the same road, with theory")
@@ -117,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
     analytic.add_argument("--vehicle", metavar="FILE", help="TOML with [car] overrides")
     analytic.add_argument("--modes", action="store_true", help="also print the natural frequencies")
     analytic.add_argument("--json", action="store_true")
+    from .full_car_cli import add_model_option as _add_full_car_model_option
+
+    _add_full_car_model_option(analytic)  # --model full_car: the seven modes
 
     bench = sub.add_parser("bench", help="closed-loop Batch throughput against bare mujoco.rollout")
     bench.add_argument("--nsim", type=int, default=1024, help="simulations (default 1024)")
@@ -124,6 +164,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--nthread", type=int, default=0, help="threads (default: all cores)")
     bench.add_argument("--repeats", type=int, default=3)
     bench.add_argument("--json", action="store_true")
+    _add_study_parsers(sub)
+    from .generator.cli import add_parsers as _add_generator_parsers  # light: gmsh loads on use
+
+    _add_generator_parsers(sub)
     return parser
 
 
@@ -222,22 +266,190 @@ def _describe_run(config, vehicle: VehicleParams) -> str:
     )
 
 
+def _controller(args: argparse.Namespace, vehicle: VehicleParams):
+    """The controller `run` asks for: --controller, its --weights file, then per-law options."""
+    import inspect
+    from importlib import metadata
+
+    from .control import ENTRY_POINT_GROUP, make_controller
+
+    name, params = args.controller, {}
+    if args.weights:
+        from controllers.weights import read_weights
+
+        file_name, params = read_weights(args.weights)
+        if name is not None and name != file_name:
+            raise ParameterError(
+                f"--weights {args.weights!r} holds {file_name!r} weights; accepted with "
+                f"--controller {file_name} (or without --controller)")
+        name = file_name
+    name = name or "passive"
+    if name not in _controller_names():
+        raise ParameterError(f"--controller {name!r}: accepted are {', '.join(_controller_names())}")
+    for flag, (dest, _, _) in CONTROLLER_OPTIONS.items():
+        if getattr(args, dest) is not None:
+            params[dest] = getattr(args, dest)
+    if args.active:
+        params["active"] = True
+    factory = next(ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == name).load()
+    accepted = {k for k, p in inspect.signature(factory).parameters.items()
+                if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
+    if name == "passive":
+        params.setdefault("damping", args.damping)
+    elif name == "constant-current":
+        params.setdefault("current", args.current)
+        params.setdefault("max_current", vehicle.elemrd.max_current)
+    if "vehicle" in accepted:
+        params["vehicle"] = vehicle
+    unknown = sorted(set(params) - accepted)
+    if unknown:
+        flags = {dest: flag for flag, (dest, _, _) in CONTROLLER_OPTIONS.items()}
+        flags.update(active="--active", damping="--damping", current="--current")
+        takes = sorted(flags.get(k, k) for k in accepted - {"vehicle", "max_current", "saturate"})
+        raise ParameterError(
+            f"controller {name!r} does not take {', '.join(flags.get(k, k) for k in unknown)}; "
+            f"it takes {', '.join(takes) or 'no options'}")
+    return make_controller(name, **params)
+
+
+# -- replays and logs (regen_mj/viz, regen_mj/mcaplog.py; docs/viewer.md, docs/logging.md) -------
+def _add_outputs(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--html", metavar="FILE",
+                   help="write a self-contained meshcat replay of the run (.html, opens offline)")
+    p.add_argument("--mcap", metavar="FILE",
+                   help="log every signal at full rate, poses and the scene to an MCAP file (Foxglove)")
+
+
+def _add_replay_parsers(sub) -> None:
+    log = sub.add_parser("log", help="summarise an MCAP log written by run --mcap (checks that it reads)")
+    log.add_argument("file", metavar="FILE")
+    log.add_argument("--json", action="store_true", help="print one JSON object")
+    view = sub.add_parser("view", help="run, then serve the meshcat replay on 127.0.0.1 (Ctrl-C ends it)")
+    view.add_argument("--controller", default=None,
+                      help=f"{', '.join(_controller_names())} (default: the --weights file's, else passive)")
+    view.add_argument("--current", type=_nonnegative, default=0.0, help="ELEMRD coil current [A]")
+    _add_controller_options(view)
+    _add_run(view)
+
+
+def _run_with_outputs(args: argparse.Namespace, controller, config, vehicle: VehicleParams, *, runner=None):
+    """`run` with the --html / --mcap sinks; paths are checked first, files appear only on success.
+
+    ``runner(sink)`` runs the rollout (default: `regen_mj.rollout.run` of the quarter car; the
+    full car passes its own, regen_mj/full_car_cli.py); ``vehicle`` is any parameter dataclass."""
+    from .rollout import run
+
+    if runner is None:
+        runner = lambda sink: run(controller, config, vehicle, record=False, sink=sink)  # noqa: E731
+    html = getattr(args, "html", None)
+    mcap = getattr(args, "mcap", None)
+    if not html and not mcap:
+        return runner(None)
+    from .viz.viewer import check_output_path
+
+    if html:
+        check_output_path(html, "--html", (".html", ".htm"))
+    if mcap:
+        check_output_path(mcap, "--mcap", (".mcap",))
+    if html and mcap and Path(html).resolve() == Path(mcap).resolve():
+        raise ParameterError("--html and --mcap name the same file")
+    sinks = []
+    replay = recorder = None
+    if html:
+        from .viz.viewer import Replay
+
+        replay = Replay()
+        sinks.append(replay)
+    if mcap:
+        from .mcaplog import McapRecorder
+
+        recorder = McapRecorder(mcap)
+        sinks.append(recorder)
+
+    def sink(block) -> None:
+        for s in sinks:
+            s(block)
+
+    try:
+        result = runner(sink)
+        if recorder is not None:
+            recorder.finish(result, extra={"vehicle": dataclasses.asdict(vehicle)})
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+    if replay is not None:
+        from .viz.viewer import write_html
+
+        write_html(html, replay.commands(), title=f"regen-mj: {controller.describe()['controller']}")
+    for path in (html, mcap):
+        if path:
+            print(f"wrote {path}", file=sys.stderr)
+    return result
+
+
+def cmd_log(args: argparse.Namespace) -> int:
+    from .mcaplog import read_log
+
+    log = read_log(args.file)
+    n = len(log.time)
+    out = {
+        "file": args.file, "complete": log.complete, "steps": n,
+        "start_s": float(log.time[0]) if n else None, "end_s": float(log.time[-1]) if n else None,
+        "signals": sorted(log.signals), "transforms": log.transforms, "metrics": log.metrics,
+    }
+    if args.json:
+        print(_dumps(out))
+    else:
+        state = "complete" if log.complete else "cut short (read up to its last complete chunk)"
+        span = f"t = {out['start_s']:g} to {out['end_s']:g} s" if n else "no steps"
+        print(f"{args.file}: {state}; {n} steps, {span}; {len(log.signals)} signals; "
+              f"{log.transforms} /tf messages")
+        for key, value in log.metrics.items():
+            print(f"{key:>26}  {_fmt(value)}")
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    import time
+
+    from .rollout import run
+    from .viz.viewer import Replay, serve
+
+    vehicle = _vehicle(args)
+    config = _run_config(args, vehicle)
+    _check_current(args.current, vehicle)
+    controller = _controller(args, vehicle)
+    replay = Replay()
+    result = run(controller, config, vehicle, record=False, sink=replay)
+    summary = result.summary()
+    with serve(replay.commands()) as server:
+        if args.json:
+            print(_dumps({"url": server.web_url, **summary}), flush=True)
+        else:
+            print(_describe_run(config, vehicle))
+            print(_table([(controller.describe()["controller"], summary)]))
+            print(f"meshcat replay: {server.web_url}  (served on 127.0.0.1 only; Ctrl-C ends it)", flush=True)
+        while server.process.poll() is None:
+            time.sleep(0.2)
+        raise ParameterError(f"meshcat server exited with status {server.process.returncode}")
+
+
 # -- commands -------------------------------------------------------------------------------------
 def cmd_run(args: argparse.Namespace) -> int:
-    from .control import make_controller
+    from .full_car_cli import is_full_car
+
+    if is_full_car(args):
+        from .full_car_cli import cmd_run as cmd_run_full_car
+
+        return cmd_run_full_car(args)
     from .rollout import run
 
     vehicle = _vehicle(args)
     config = _run_config(args, vehicle)
     _check_current(args.current, vehicle)
-    if args.controller == "passive":
-        controller = make_controller("passive", damping=args.damping)
-    elif args.controller == "constant-current":
-        controller = make_controller("constant-current", current=args.current,
-                                     max_current=vehicle.elemrd.max_current)
-    else:
-        controller = make_controller(args.controller)
-    result = run(controller, config, vehicle, record=False)
+    controller = _controller(args, vehicle)
+    result = _run_with_outputs(args, controller, config, vehicle)
     summary = result.summary()
     summary["vehicle"] = dataclasses.asdict(vehicle)
     if args.json:
@@ -318,6 +530,12 @@ def cmd_rig(args: argparse.Namespace) -> int:
 
 
 def cmd_analytic(args: argparse.Namespace) -> int:
+    from .full_car_cli import is_full_car
+
+    if is_full_car(args):
+        from .full_car_cli import cmd_analytic as cmd_analytic_full_car
+
+        return cmd_analytic_full_car(args)
     from .analysis import analytic_report
 
     vehicle = load_vehicle(args.vehicle) if args.vehicle else VehicleParams()
@@ -362,8 +580,111 @@ def _dumps(value: Any) -> str:
     return json.dumps(_jsonable(value), allow_nan=False)
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare, "rig": cmd_rig, "analytic": cmd_analytic,
-            "bench": cmd_bench}
+# -- tune and reproduce (regen_mj/tune.py, regen_mj/reproduce.py) ---------------------------------
+def _count(low: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{text!r}: accepted range is an integer >= {low}")
+        return value
+
+    return parse
+
+
+def _add_study_parsers(sub) -> None:
+    tunable = ("lqr", "pid", "constant-current", "passive")  # regen_mj.tune.TUNABLE (it loads MuJoCo)
+    tune = sub.add_parser("tune", help="NSGA-II tuning of a controller on the paper's problem (pymoo)")
+    tune.add_argument("controller", choices=tunable, help="what to tune (lqr: q1, q2, q3; pid: kp, ki, kd)")
+    tune.add_argument("--pop", type=_count(4), default=64, help="population size (default 64)")
+    tune.add_argument("--gens", type=_count(1), default=50, help="generations (default 50)")
+    tune.add_argument("--roads", type=_count(1), default=1,
+                      help="common random roads per candidate, seeds SEED, SEED+1, ... (default 1)")
+    tune.add_argument("--nthread", type=_count(0), default=0, help="Batch threads (default: all cores)")
+    tune.add_argument("--workers", type=_count(1), default=1,
+                      help="split each generation's batch over N processes (same results; default 1)")
+    tune.add_argument("--out", metavar="DIR", default=None, help="output folder (default tune-CONTROLLER)")
+    _add_road(tune)
+    _add_vehicle(tune)
+    tune.add_argument("--duration", type=_positive, default=30.0, help="road length in time [s] (default 30)")
+    tune.add_argument("--dt", type=_positive, default=5e-4, help="physics timestep [s] (default 0.0005)")
+    tune.add_argument("--seed", type=_seed, default=0, help="pymoo seed and first road seed (default 0)")
+    tune.add_argument("--warmup", type=_nonnegative, default=5.0,
+                      help="metrics skip the first WARMUP seconds (default 5)")
+    tune.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+    rep = sub.add_parser("reproduce", help="the paper's section 5 study: Table 8, Figs 11-13 and 19-25, report.md")
+    rep.add_argument("--quick", action="store_true", help="short runs and a tiny tuning (about a minute)")
+    rep.add_argument("--out", metavar="DIR", default="results", help="output folder (default results)")
+    rep.add_argument("--tune", action="store_true",
+                     help="re-tune LQR and PID (paper size) instead of reading controllers/presets/*-tuned.toml")
+    rep.add_argument("--seed", type=_seed, default=0, help="first road seed (default 0)")
+    rep.add_argument("--reference", metavar="FILE", default=None,
+                     help="the paper's numbers (default $REGEN_MJ_REFERENCE, else ../shared/reference/wei2025.toml)")
+    rep.add_argument("--nthread", type=_count(0), default=0, help="Batch threads (default: all cores)")
+
+
+def _out_dir(text: str) -> Path:
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {text!r}: exists and is not a folder")
+    return out
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from .tune import tune
+
+    vehicle = _vehicle(args)
+    config = _run_config(args, vehicle)
+    out = _out_dir(args.out or f"tune-{args.controller}")
+    result = tune(args.controller, config, vehicle, pop=args.pop, gens=args.gens, seed=args.seed,
+                  roads=args.roads, nthread=args.nthread, workers=args.workers)
+    road = config.road
+    command = (f"regen-mj tune {args.controller} --pop {args.pop} --gens {args.gens} --roads {args.roads} "
+               f"--duration {config.duration:g} --warmup {config.warmup:g} --dt {config.dt:g} --seed {args.seed} "
+               f"--road-class {road.road_class} --speed {config.speed:g} --road-convention {road.convention} "
+               f"--road-cutoff {road.cutoff_spatial_frequency:g} --road-generator {road.generator}"
+               + (f" --vehicle {args.vehicle}" if args.vehicle else "")
+               + (f" --load {args.load}" if args.load else ""))
+    paths = result.write(out, metadata={"command": command})
+    summary = result.describe()
+    summary["files"] = [str(p) for p in paths]
+    if args.json:
+        print(_dumps(summary))
+    else:
+        chosen = summary["chosen"]
+        print(f"tuned {args.controller} on {_describe_run(config, vehicle)}")
+        print(f"NSGA-II pop {args.pop} x {args.gens} gens, {summary['evaluations']} evaluations in "
+              f"{result.wall_seconds:.1f} s ({summary['sim_steps_per_second']:.3g} sim-steps/s)")
+        print("chosen (best psi on the feasible front): "
+              + ", ".join(f"{k} = {v:.6g}" for k, v in chosen["parameters"].items()))
+        print(_table([("passive", result.passive), (f"{args.controller} tuned", chosen["metrics"])]))
+        print(f"psi = {chosen['metrics']['psi']:.4f}" + ("" if chosen["feasible"] else
+              "  (NO feasible solution: the least-violating one is given)"))
+        print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    out = _out_dir(args.out)
+    result = reproduce(out, quick=args.quick, retune=args.tune, seed=args.seed,
+                       reference=args.reference, nthread=args.nthread)
+    print(f"wrote {result['report']} ({len(result['files'])} files in {out}) in {result['wall_seconds']:.0f} s")
+    return 0
+
+
+def cmd_generator(args: argparse.Namespace) -> int:
+    from .generator.cli import run_command
+
+    return run_command(args)
+
+
+COMMANDS = {"generator": cmd_generator, "run": cmd_run, "view": cmd_view, "log": cmd_log, "compare": cmd_compare, "rig": cmd_rig, "analytic": cmd_analytic,
+            "bench": cmd_bench, "tune": cmd_tune, "reproduce": cmd_reproduce}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

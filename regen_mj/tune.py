@@ -1,0 +1,571 @@
+"""NSGA-II tuning of a controller's parameters on the paper's problem (sections 5.1-5.2).
+
+    minimise   (sigma_BA(x), sigma_DTL(x))                  sprung-mass acceleration and
+                                                            dynamic tire load RMS
+    subject to sigma_BA(x)  <= sigma_BA,passive
+               sigma_DTL(x) <= (ms + mt) g / 3
+               max |zs - zt| <= stroke limit (0.04 m)
+
+over the controller's parameters x (LQR: q1, q2, q3; searched on a log scale), then pick the
+Pareto solution with the best psi = 0.65 (BA_p - BA)/BA_p + 0.35 (DTL_p - DTL)/DTL_p.
+
+How it is evaluated: every generation's whole population is ONE batched rollout
+(`regen_mj.rollout.run_batch`, one parameter set per simulation) on common random roads: every
+candidate, and the passive reference, drive on the same road realisations (seeds ``seed``,
+``seed + 1``, ...), so candidates differ only by their parameters. With several roads a
+candidate's RMS is over all of them (the root of the mean of the per-road mean squares: one long
+realisation cut into pieces) and its peak stroke is the largest. The constraints go to pymoo
+normalised by their bounds (``value / bound - 1 <= 0``) so that none dominates the violation sum.
+
+Determinism: ``seed`` seeds pymoo (its operators draw from numpy's global generator, which pymoo
+seeds in ``setup``) and decides the road seeds; the same seed gives the same front and choice.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .control import Controller, make_controller
+from .metrics import psi as psi_score
+from .params import GRAVITY, ParameterError, VehicleParams
+from .rollout import RunConfig, run_batch
+
+OBJECTIVES = ("sma_rms", "dtl_rms")  # minimised [m/s^2], [N]
+CONSTRAINTS = ("sma_rms", "dtl_rms", "sws_peak")  # each <= its bound (see `limits`)
+REPORTED = ("sma_rms", "dtl_rms", "sws_rms", "sws_peak", "power_regen_rms", "power_regen_peak",
+            "force_mr_rms", "force_em_rms")
+_MEAN_SQUARE = ("sma_rms", "dtl_rms", "sws_rms", "power_regen_rms", "force_mr_rms", "force_em_rms")
+_PEAK = ("sws_peak", "power_regen_peak")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One tuned parameter: its controller keyword, search bounds and scale."""
+
+    name: str  # keyword of the controller factory
+    low: float  # lower search bound (controller units)
+    high: float  # upper search bound
+    log: bool = True  # search log10(value) uniformly (weights spanning decades)
+    unit: str = ""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+            raise ParameterError(f"parameter {self.name}: bounds [{self.low}, {self.high}] must be finite, low < high")
+        if self.log and self.low <= 0:
+            raise ParameterError(f"parameter {self.name}: a log-scale bound must be > 0, got {self.low}")
+
+    def to_search(self, value: np.ndarray) -> np.ndarray:
+        return np.log10(value) if self.log else np.asarray(value, dtype=float)
+
+    def from_search(self, value: np.ndarray) -> np.ndarray:
+        return 10.0 ** np.asarray(value) if self.log else np.asarray(value, dtype=float)
+
+
+Factory = Callable[[Mapping[str, np.ndarray], VehicleParams], Controller]
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """What is tuned: a registered controller (or a factory) and its parameters with bounds.
+
+    ``factory(values, vehicle)`` builds one controller for a whole batch from ``values``, a dict of
+    (nsim,) arrays, one entry per simulation; by default
+    ``make_controller(controller, vehicle=vehicle, **options, **values)``.
+    """
+
+    controller: str
+    parameters: tuple[Parameter, ...]
+    options: Mapping[str, Any] = field(default_factory=dict)
+    factory: Factory | None = None
+    note: str = ""  # why these bounds (written into the outputs)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    def build(self, values: Mapping[str, np.ndarray], vehicle: VehicleParams) -> Controller:
+        if self.factory is not None:
+            return self.factory(values, vehicle)
+        return make_controller(self.controller, vehicle=vehicle, **dict(self.options), **values)
+
+    def check(self, values: Mapping[str, float]) -> None:
+        for p in self.parameters:
+            if not (p.low <= values[p.name] <= p.high):
+                raise ParameterError(f"{p.name} = {values[p.name]!r}: search range is {p.low:g} to {p.high:g}")
+
+
+def _constant_current_factory(values: Mapping[str, np.ndarray], vehicle: VehicleParams) -> Controller:
+    return make_controller("constant-current", current=values["current"],
+                           max_current=vehicle.elemrd.max_current)
+
+
+def _passive_factory(values: Mapping[str, np.ndarray], vehicle: VehicleParams) -> Controller:
+    return make_controller("passive", damping=values["damping"])
+
+
+def search_space(name: str, vehicle: VehicleParams | None = None) -> SearchSpace:
+    """The documented search space of a controller name (docs/tuning.md says why these bounds)."""
+    vehicle = vehicle or VehicleParams()
+    if name == "lqr":
+        # Two decades either side of the paper's point (q1 = 3.157e6, q2 = 2.931e7, q3 = 1.118e11).
+        return SearchSpace("lqr", (
+            Parameter("q1", 3e4, 3e8, unit="weight on SMA^2 [1/(m/s^2)^2]"),
+            Parameter("q2", 3e5, 3e9, unit="weight on SWS^2 [1/m^2]"),
+            Parameter("q3", 1e9, 1e13, unit="weight on tire deflection^2 [1/m^2]"),
+        ), note="log10 bounds: the paper's weights +- 2 decades; K depends only on q2/q1, q3/q1")
+    if name == "pid":
+        return _pid_space(vehicle)
+    if name == "constant-current":
+        return SearchSpace("constant-current", (Parameter("current", 0.0, 1.5, log=False, unit="A"),),
+                           factory=_constant_current_factory, note="the MR coil current range")
+    if name == "passive":
+        return SearchSpace("passive", (Parameter("damping", 100.0, 2e4, unit="N s/m"),),
+                           factory=_passive_factory, note="ideal viscous damper, 100 to 20000 N s/m")
+    raise ParameterError(f"controller {name!r}: accepted are {', '.join(TUNABLE)}")
+
+
+def _pid_space(vehicle: VehicleParams) -> SearchSpace:
+    # Gains of controllers/pid.py (a PID on the sprung-mass velocity, F_ideal = kp zs' + ki z_I +
+    # kd zs''); its defaults are kp = sqrt(Ks ms) = 2615 N s/m, ki = 0.1 Ks, kd = 0.1 ms. The
+    # bounds span about a decade and a half either side; kd stays below ms / 2 because its
+    # one-step-old acceleration feedback alternates with ratio kd / ms per step.
+    car = vehicle.car
+    return SearchSpace("pid", (
+        Parameter("kp", 1e2, 3e4, unit="N s/m"),
+        Parameter("ki", 1e1, 1e5, unit="N/m"),
+        Parameter("kd", 1.0, 0.5 * car.sprung_mass, unit="kg"),
+    ), note="log10 bounds around the defaults of controllers/pid.py; kd < ms / 2; tau_i fixed at its default")
+
+
+TUNABLE = ("lqr", "pid", "constant-current", "passive")
+
+
+# -- evaluation -------------------------------------------------------------------------------
+def limits(vehicle: VehicleParams, passive: Mapping[str, float]) -> dict[str, float]:
+    """The constraint bounds: sigma_BA,passive [m/s^2], (ms + mt) g / 3 [N], stroke limit [m]."""
+    car = vehicle.car
+    return {"sma_rms": float(passive["sma_rms"]),
+            "dtl_rms": (car.sprung_mass + car.unsprung_mass) * GRAVITY / 3.0,
+            "sws_peak": car.stroke_limit}
+
+
+def _combine(metrics: Mapping[str, np.ndarray], ncand: int, nroads: int) -> dict[str, np.ndarray]:
+    """(ncand * nroads,) per-simulation metrics, candidate-major, to (ncand,) over all roads."""
+    out = {}
+    for key in _MEAN_SQUARE:
+        out[key] = np.sqrt(np.mean(np.square(metrics[key].reshape(ncand, nroads)), axis=1))
+    for key in _PEAK:
+        out[key] = np.max(metrics[key].reshape(ncand, nroads), axis=1)
+    return out
+
+
+def evaluate(
+    space: SearchSpace,
+    values: Mapping[str, np.ndarray],
+    config: RunConfig,
+    vehicle: VehicleParams,
+    road_seeds: Sequence[int],
+    *,
+    nthread: int = 0,
+) -> dict[str, np.ndarray]:
+    """Metrics of ``n`` parameter sets (``values``: name -> (n,)) in one batch: name -> (n,).
+
+    Every set drives on every road of ``road_seeds``; simulation ``i * nroads + j`` is set ``i`` on
+    road ``j``.
+    """
+    nroads = len(road_seeds)
+    n = len(next(iter(values.values())))
+    per_sim = {k: np.repeat(np.asarray(v, dtype=float), nroads) for k, v in values.items()}
+    controller = space.build(per_sim, vehicle)
+    seeds = [s for _ in range(n) for s in road_seeds]
+    result = run_batch(controller, config, vehicle, seeds=seeds, nthread=nthread)
+    return _combine(result.metrics, n, nroads)
+
+
+class _Evaluator:
+    """`evaluate` on one batch, or split over ``workers`` processes (one batch each, 1 thread).
+
+    Splitting is exact: the batch engine's per-simulation results do not depend on which batch a
+    simulation runs in, so the metrics are bit-identical to one batch. It pays off when the
+    per-step Python work of a batch (controller, ELEMRD law, thread-pool round trip), not
+    MuJoCo's stepping, dominates: small populations on few cores.
+    """
+
+    def __init__(self, space: SearchSpace, config: RunConfig, vehicle: VehicleParams,
+                 road_seeds: Sequence[int], *, nthread: int, workers: int):
+        self.args = (space, config, vehicle, list(road_seeds))
+        self.nthread, self.workers = nthread, workers
+        self.pool = None
+        if workers > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            # spawn, not fork: the parent already runs MuJoCo thread pools.
+            self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def __call__(self, values: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        n = len(next(iter(values.values())))
+        if self.pool is None or n < 2:
+            return evaluate(*self.args[:1], values, *self.args[1:], nthread=self.nthread)
+        parts = np.array_split(np.arange(n), min(self.workers, n))
+        futures = [self.pool.submit(evaluate, self.args[0], {k: np.asarray(v)[idx] for k, v in values.items()},
+                                    *self.args[1:], nthread=1) for idx in parts]
+        results = [f.result() for f in futures]
+        return {k: np.concatenate([r[k] for r in results]) for k in results[0]}
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+def evaluate_passive(config: RunConfig, vehicle: VehicleParams, road_seeds: Sequence[int],
+                     *, nthread: int = 0) -> dict[str, float]:
+    """The passive reference (``vehicle.car.passive_damping``) on the same roads, combined."""
+    space = search_space("passive")
+    out = evaluate(space, {"damping": np.array([vehicle.car.passive_damping])}, config, vehicle,
+                   road_seeds, nthread=nthread)
+    return {k: float(v[0]) for k, v in out.items()}
+
+
+# -- result -------------------------------------------------------------------------------------
+@dataclass
+class TuneResult:
+    """What a tuning run found. Population arrays are (n, ...) over the final population."""
+
+    space: SearchSpace
+    config: RunConfig
+    vehicle: VehicleParams
+    seed: int
+    pop: int
+    gens: int
+    road_seeds: list[int]
+    passive: dict[str, float]
+    bounds: dict[str, float]  # constraint bounds (see `limits`)
+    params: np.ndarray  # (n, nparam) controller units
+    metrics: dict[str, np.ndarray]  # REPORTED keys, (n,)
+    constraints: np.ndarray  # (n, 3) value / bound - 1, feasible when all <= 0
+    feasible: np.ndarray  # (n,) bool
+    rank: np.ndarray  # (n,) non-domination rank among feasible (0 = front), -1 infeasible
+    psi: np.ndarray  # (n,)
+    chosen: int  # index of the chosen solution
+    history_params: np.ndarray  # (nevals, nparam) every evaluated candidate
+    history_metrics: dict[str, np.ndarray]  # (nevals,)
+    history_generation: np.ndarray  # (nevals,) 1-based generation of each evaluation
+    wall_seconds: float
+    sim_steps: int
+    workers: int = 1  # simulation-steps run (candidates x roads x steps, plus the passive runs)
+
+    @property
+    def chosen_params(self) -> dict[str, float]:
+        return {name: float(self.params[self.chosen, k]) for k, name in enumerate(self.space.names)}
+
+    @property
+    def chosen_feasible(self) -> bool:
+        return bool(self.feasible[self.chosen])
+
+    def chosen_metrics(self) -> dict[str, float]:
+        out = {k: float(v[self.chosen]) for k, v in self.metrics.items()}
+        out["psi"] = float(self.psi[self.chosen])
+        return out
+
+    def front_order(self) -> np.ndarray:
+        """Indices of the rank-0 solutions, by increasing sigma_BA."""
+        front = np.flatnonzero(self.rank == 0)
+        return front[np.argsort(self.metrics["sma_rms"][front], kind="stable")]
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready summary (tune.json)."""
+        import pymoo
+
+        return {
+            "controller": self.space.controller,
+            "parameters": [{"name": p.name, "low": p.low, "high": p.high, "log": p.log, "unit": p.unit}
+                           for p in self.space.parameters],
+            "search_note": self.space.note,
+            "seed": self.seed, "pop": self.pop, "gens": self.gens, "road_seeds": self.road_seeds,
+            "config": self.config.describe(),
+            "passive": self.passive,
+            "constraint_bounds": self.bounds,
+            "chosen": {"parameters": self.chosen_params, "metrics": self.chosen_metrics(),
+                       "feasible": self.chosen_feasible},
+            "front_size": int(np.sum(self.rank == 0)),
+            "evaluations": int(len(self.history_generation)),
+            "workers": self.workers,
+            "wall_seconds": self.wall_seconds,
+            "sim_steps": self.sim_steps,
+            "sim_steps_per_second": self.sim_steps / self.wall_seconds if self.wall_seconds > 0 else None,
+            "pymoo": pymoo.__version__,
+        }
+
+    # -- files ----------------------------------------------------------------------------------
+    def write(self, out: str | Path, *, plot: bool = True,
+              metadata: Mapping[str, Any] | None = None) -> list[Path]:
+        """DIR/pareto.csv, DIR/evaluations.csv, DIR/weights.toml, DIR/tune.json (+ DIR/pareto.png).
+
+        ``metadata`` (e.g. the command that ran) is added to the weights file's [metadata].
+        """
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = [self.write_pareto(out / "pareto.csv"), self.write_evaluations(out / "evaluations.csv"),
+                 self.write_weights(out / "weights.toml", metadata)]
+        summary = out / "tune.json"
+        summary.write_text(json.dumps(_jsonable(self.describe()), indent=2, allow_nan=False) + "\n")
+        paths.append(summary)
+        if plot:
+            paths.append(plot_front(self, out / "pareto.png"))
+        return paths
+
+    def write_pareto(self, path: Path) -> Path:
+        """Final population, front first: rank, feasible, chosen, parameters, metrics, g, psi."""
+        order = np.lexsort((self.metrics["sma_rms"], np.where(self.rank < 0, np.iinfo(np.int64).max, self.rank)))
+        names = self.space.names
+        header = ["rank", "feasible", "chosen", *names, *REPORTED,
+                  *(f"g_{c}" for c in CONSTRAINTS), "psi"]
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for i in order:
+                w.writerow([int(self.rank[i]), int(self.feasible[i]), int(i == self.chosen),
+                            *(repr(float(v)) for v in self.params[i]),
+                            *(repr(float(self.metrics[k][i])) for k in REPORTED),
+                            *(repr(float(g)) for g in self.constraints[i]), repr(float(self.psi[i]))])
+        return path
+
+    def write_evaluations(self, path: Path) -> Path:
+        names = self.space.names
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["generation", *names, *REPORTED])
+            for i, gen in enumerate(self.history_generation):
+                w.writerow([int(gen), *(repr(float(v)) for v in self.history_params[i]),
+                            *(repr(float(self.history_metrics[k][i])) for k in REPORTED)])
+        return path
+
+    def write_weights(self, path: Path, extra: Mapping[str, Any] | None = None) -> Path:
+        """The chosen solution, readable by ``regen-mj run --controller NAME --weights FILE``."""
+        metadata = {
+            "made_by": "regen-mj tune",
+            **dict(extra or {}),
+            "seed": self.seed, "pop": self.pop, "gens": self.gens, "road_seeds": self.road_seeds,
+            "road_class": self.config.road.road_class, "speed": self.config.speed,
+            "duration": self.config.duration, "dt": self.config.dt, "warmup": self.config.warmup,
+            **{f"tuned_{k}": v for k, v in self.chosen_metrics().items()},
+            **{f"passive_{k}": v for k, v in self.passive.items() if k in OBJECTIVES},
+            "feasible": self.chosen_feasible,
+        }
+        # The front itself (by increasing sigma_BA), so that figures can be redrawn from a preset.
+        front = self.front_order()
+        for k, name in enumerate(self.space.names):
+            metadata[f"front_{name}"] = [float(v) for v in self.params[front, k]]
+        for key in OBJECTIVES:
+            metadata[f"front_{key}"] = [float(v) for v in self.metrics[key][front]]
+        metadata["front_psi"] = [float(v) for v in self.psi[front]]
+        write_weights_file(path, self.space.controller, self.chosen_params, metadata)
+        return path
+
+
+def write_weights_file(path: Path, controller: str, params: Mapping[str, float],
+                       metadata: Mapping[str, Any]) -> None:
+    """Through ``controllers.weights.write_weights`` (the format the CLI reads)."""
+    from controllers.weights import write_weights
+
+    write_weights(path, controller, dict(params), metadata=dict(metadata))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _jsonable(value.tolist())
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
+
+
+# -- the optimiser --------------------------------------------------------------------------------
+def nondominated_rank(objectives: np.ndarray, feasible: np.ndarray) -> np.ndarray:
+    """Non-domination rank (0 = front) of the feasible rows of ``objectives`` (n, m); -1 otherwise."""
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    rank = np.full(len(objectives), -1, dtype=np.int64)
+    idx = np.flatnonzero(feasible)
+    if len(idx):
+        for r, front in enumerate(NonDominatedSorting().do(objectives[idx])):
+            rank[idx[front]] = r
+    return rank
+
+
+def choose(psi: np.ndarray, rank: np.ndarray, constraints: np.ndarray) -> int:
+    """Best psi on the feasible front; with no feasible solution, the least violation."""
+    front = np.flatnonzero(rank == 0)
+    if len(front):
+        return int(front[np.argmax(psi[front])])  # argmax: the first of equal scores
+    violation = np.sum(np.maximum(constraints, 0.0), axis=1)
+    return int(np.argmin(violation))
+
+
+def tune(
+    space: SearchSpace | str,
+    config: RunConfig | None = None,
+    vehicle: VehicleParams | None = None,
+    *,
+    pop: int = 64,
+    gens: int = 50,
+    seed: int = 0,
+    roads: int = 1,
+    nthread: int = 0,
+    workers: int = 1,
+    progress: bool | None = None,
+) -> TuneResult:
+    """Run NSGA-II (pymoo) on the paper's problem; see the module docstring.
+
+    ``workers`` > 1 splits each generation's batch over that many processes (`_Evaluator`); the
+    result is bit-identical to ``workers = 1``.
+    """
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.problem import Problem
+    from pymoo.optimize import minimize
+
+    config = config or RunConfig(duration=30.0)
+    vehicle = vehicle or VehicleParams()
+    space = search_space(space, vehicle) if isinstance(space, str) else space
+    for name, value, lo in (("pop", pop, 4), ("gens", gens, 1), ("roads", roads, 1), ("workers", workers, 1)):
+        if not (isinstance(value, (int, np.integer)) and value >= lo):
+            raise ParameterError(f"{name} = {value!r}: accepted range is an integer >= {lo}")
+    if not (isinstance(seed, (int, np.integer)) and seed >= 0):
+        raise ParameterError(f"seed = {seed!r}: accepted range is an integer >= 0")
+    road_seeds = [int(seed) + k for k in range(roads)]
+
+    t0 = time.perf_counter()
+    passive = evaluate_passive(config, vehicle, road_seeds, nthread=nthread)
+    bounds = limits(vehicle, passive)
+    history: list[tuple[int, np.ndarray, dict[str, np.ndarray]]] = []
+    params = space.parameters
+
+    show = progress if progress is not None else sys.stderr.isatty()
+    bar = None
+    if show:
+        from tqdm import tqdm
+
+        bar = tqdm(total=gens, unit="gen", file=sys.stderr, leave=False,
+                   desc=f"tune {space.controller} ({pop} x {roads} road(s) x {config.duration:g} s)")
+
+    class _Problem(Problem):
+        def __init__(self) -> None:
+            super().__init__(n_var=len(params), n_obj=2, n_ieq_constr=3,
+                             xl=np.array([p.to_search(p.low) for p in params], dtype=float),
+                             xu=np.array([p.to_search(p.high) for p in params], dtype=float))
+
+        def _evaluate(self, x, out, *args, **kwargs):
+            x = np.array(x, dtype=float)
+            inside = np.clip(x, self.xl, self.xu)  # pymoo keeps offspring in bounds; guard round-off
+            real = np.column_stack([p.from_search(inside[:, k]) for k, p in enumerate(params)])
+            m = evaluator({p.name: real[:, k] for k, p in enumerate(params)})
+            history.append((len(history) + 1, x, real, m))
+            out["F"] = np.column_stack([m[k] for k in OBJECTIVES])
+            out["G"] = np.column_stack([m[k] / bounds[k] - 1.0 for k in CONSTRAINTS])
+            if bar is not None:
+                bar.update(1)
+
+    evaluator = _Evaluator(space, config, vehicle, road_seeds, nthread=nthread, workers=workers)
+    try:
+        res = minimize(_Problem(), NSGA2(pop_size=pop), ("n_gen", gens), seed=int(seed), verbose=False)
+    finally:
+        evaluator.close()
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+
+    # Final-population metrics come from the history (pymoo does not re-evaluate survivors).
+    real, metrics = _lookup(history, np.atleast_2d(res.pop.get("X")))
+    constraints = np.column_stack([metrics[k] / bounds[k] - 1.0 for k in CONSTRAINTS])
+    feasible = np.all(constraints <= 0.0, axis=1)
+    rank = nondominated_rank(np.column_stack([metrics[k] for k in OBJECTIVES]), feasible)
+    psi = np.asarray(psi_score(metrics["sma_rms"], metrics["dtl_rms"], passive["sma_rms"],
+                               passive["dtl_rms"]))
+    chosen = choose(psi, rank, constraints)
+    nevals = sum(len(h[2]) for h in history)
+    return TuneResult(
+        space=space, config=config, vehicle=vehicle, seed=int(seed), pop=pop, gens=gens,
+        road_seeds=road_seeds, passive=passive, bounds=bounds, params=real, metrics=metrics,
+        constraints=constraints, feasible=feasible, rank=rank, psi=psi, chosen=chosen,
+        history_params=np.concatenate([h[2] for h in history]),
+        history_metrics={k: np.concatenate([h[3][k] for h in history]) for k in REPORTED},
+        history_generation=np.concatenate([np.full(len(h[2]), h[0]) for h in history]),
+        wall_seconds=wall, sim_steps=(nevals + 1) * roads * config.nsteps, workers=workers,
+    )
+
+
+def _lookup(history, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(parameters (n, nparam), metrics) of the search points ``x`` from the evaluation history."""
+    allx = np.ascontiguousarray(np.concatenate([h[1] for h in history]))
+    allp = np.concatenate([h[2] for h in history])
+    allm = {k: np.concatenate([h[3][k] for h in history]) for k in REPORTED}
+    index = {row.tobytes(): i for i, row in enumerate(allx)}
+    rows = [index[row.tobytes()] for row in np.ascontiguousarray(x, dtype=float)]
+    return allp[rows], {k: v[rows] for k, v in allm.items()}
+
+
+# -- figure -----------------------------------------------------------------------------------------
+def plot_front(result: TuneResult, path: str | Path) -> Path:
+    """Paper Figs 19-20: the Pareto front in (sigma_BA, sigma_DTL) and psi along it, P marked."""
+    front = result.front_order()
+    m = result.metrics
+    chosen = int(np.flatnonzero(front == result.chosen)[0]) if result.rank[result.chosen] == 0 else None
+    return plot_front_arrays(
+        path, m["sma_rms"][front], m["dtl_rms"][front], result.psi[front], chosen, result.passive,
+        title=f"{result.space.controller}, pop {result.pop}, {result.gens} gens",
+        evaluated=(result.history_metrics["sma_rms"], result.history_metrics["dtl_rms"]),
+        sma_bound=result.bounds["sma_rms"])
+
+
+def plot_front_arrays(path: str | Path, sma: np.ndarray, dtl: np.ndarray, psi: np.ndarray,
+                      chosen: int | None, passive: Mapping[str, float], *, title: str,
+                      evaluated: tuple[np.ndarray, np.ndarray] | None = None,
+                      sma_bound: float | None = None) -> Path:
+    """Figs 19-20 from the front's (k,) arrays sorted by sigma_BA; ``chosen`` indexes them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sma, dtl, psi = (np.asarray(a, dtype=float) for a in (sma, dtl, psi))
+    fig, (ax_f, ax_p) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    if evaluated is not None:
+        ax_f.scatter(evaluated[0], evaluated[1], s=6, c="0.75", label="all evaluated")
+    ax_f.plot(sma, dtl, "o-", ms=4, color="tab:blue", label="Pareto front")
+    if chosen is not None:
+        ax_f.plot(sma[chosen], dtl[chosen], "*", ms=16, color="tab:red", label="P (best psi)")
+    ax_f.plot(passive["sma_rms"], passive["dtl_rms"], "kx", ms=10, mew=2, label="passive")
+    if sma_bound is not None:
+        ax_f.axvline(sma_bound, color="k", lw=0.8, ls=":")
+    if len(sma):  # zoom onto the front and the passive point; every evaluation would squash it
+        xs, ys = np.r_[sma, passive["sma_rms"]], np.r_[dtl, passive["dtl_rms"]]
+        px, py = 0.08 * (xs.max() - xs.min()) + 1e-3, 0.08 * (ys.max() - ys.min()) + 1.0
+        ax_f.set_xlim(xs.min() - px, xs.max() + px)
+        ax_f.set_ylim(ys.min() - py, ys.max() + py)
+    ax_f.set(xlabel="sigma_BA, SMA RMS [m/s^2]", ylabel="sigma_DTL, DTL RMS [N]",
+             title=f"Pareto front ({title})")
+    ax_f.legend(fontsize=8)
+    ax_p.plot(np.arange(1, len(psi) + 1), psi, "o-", ms=4, color="tab:blue")
+    if chosen is not None:
+        ax_p.plot(chosen + 1, psi[chosen], "*", ms=16, color="tab:red", label=f"P: psi = {psi[chosen]:.4f}")
+        ax_p.legend(fontsize=8)
+    ax_p.set(xlabel="Pareto solution (by increasing sigma_BA)", ylabel="psi",
+             title="score psi = 0.65 dBA/BA_p + 0.35 dDTL/DTL_p")
+    for ax in (ax_f, ax_p):
+        ax.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
