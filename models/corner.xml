@@ -42,8 +42,14 @@
             euler="1.5708 0 0" material="tire"/>
       <geom name="rim" class="corner_visual" type="cylinder" size="0.18 0.102" pos="0 0 -0.35"
             euler="1.5708 0 0" material="rim"/>
-      <geom name="elemrd_rod" class="corner_visual" type="capsule" size="0.03 0.15" pos="0 0 -0.17"
+      <!-- Visual only: the ELEMRD stands just behind the tire, on a trailing knuckle from the hub
+           (the builder sets both heights from the ride height). On the wheel's centre line it hid
+           inside the tire, whose top nearly meets the body; inboard, the tires and the body hid it
+           from any camera outside the car. The strut's line of action is the slide joint. -->
+      <geom name="elemrd_rod" class="corner_visual" type="capsule" size="0.03 0.15" pos="-0.42 0 -0.17"
             material="elemrd"/>
+      <geom name="knuckle" class="corner_visual" type="capsule" size="0.025 0.21" pos="-0.21 0 -0.35"
+            euler="0 1.5708 0" material="rim"/>
       <site name="hub" pos="0 0 0" size="0.02"/>
       <site name="wheel_imu" pos="0 0 0" size="0.02"/>
       <site name="contact_patch" pos="0 0 -0.65" size="0.02"/>

@@ -39,7 +39,7 @@
     <texture name="road_grid" type="2d" builtin="checker" rgb1="0.35 0.35 0.37" rgb2="0.30 0.30 0.32"
              width="256" height="256"/>
     <material name="road" texture="road_grid" texrepeat="40 4" reflectance="0"/>
-    <material name="body" rgba="0.20 0.45 0.75 0.85"/>
+    <material name="body" rgba="0.20 0.45 0.75 0.6"/>
   </asset>
 
   <worldbody>

@@ -373,7 +373,12 @@ def build_spec(params: FullCarParams, timestep: float) -> mujoco.MjSpec:
             g.pos = [0.0, 0.0, -drop]
         spec.geom(f"{name}_tire").size = [corner.wheel_radius, 0.1, 0.0]
         spec.geom(f"{name}_rim").size = [0.6 * corner.wheel_radius, 0.102, 0.0]
-        spec.geom(f"{name}_elemrd_rod").pos = [0.0, 0.0, -0.5 * drop]
+        # Visual: the strut stands 0.12 m behind the tire on a knuckle from the hub (corner.xml).
+        behind = corner.wheel_radius + 0.12
+        spec.geom(f"{name}_elemrd_rod").pos = [-behind, 0.0, -0.5 * drop]
+        knuckle = spec.geom(f"{name}_knuckle")
+        knuckle.pos = [-0.5 * behind, 0.0, -drop]
+        knuckle.size = [0.025, 0.5 * behind, 0.0]
         spec.site(f"{name}_contact_patch").pos = [0.0, 0.0, -drop - corner.wheel_radius]
         tire = spec.actuator(f"{name}_tire")
         tire.refsite = "world_reference"

@@ -99,9 +99,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .full_car_rollout import run_full_car
     from .rollout import RunConfig
 
-    if getattr(args, "html", None) or getattr(args, "mcap", None):
-        raise ParameterError("--html and --mcap: accepted for the quarter car only (the full-car "
-                             "engine streams Blocks to a sink from the Python API)")
     params = full_car_params(args)
     config = RunConfig(speed=args.speed, duration=args.duration, dt=args.dt, warmup=args.warmup,
                        seed=args.seed, road=cli._road_spec(args))
@@ -110,8 +107,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not (0 <= args.current <= limit):
         raise ParameterError(f"current = {args.current!r} A: accepted range is 0 to {limit} A (the MR limit)")
     controller = _controller(args, params)
-    result = run_full_car(controller, config, params, coherence=args.track_coherence,
-                          scenario=args.scenario, record=False)
+    # --html / --mcap: the quarter car's sinks (the scene comes from the compiled model, the
+    # MCAP signals are the engine's <signal>_<corner> names); docs/viewer.md, docs/logging.md.
+    result = cli._run_with_outputs(
+        args, controller, config, params,
+        runner=lambda sink: run_full_car(controller, config, params, coherence=args.track_coherence,
+                                         scenario=args.scenario, record=False, sink=sink))
     summary = result.summary()
     summary.update(model="full_car", track_coherence=args.track_coherence, scenario=args.scenario,
                    vehicle=dataclasses.asdict(params))

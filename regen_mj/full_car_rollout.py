@@ -226,6 +226,24 @@ class _CornerMap:
         np.add(out, self.t2, out=out)
 
 
+def start_pose(params: FullCarParams, zr0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Heave [m], pitch and roll [rad] a run starts from, each (nsim,), given the road heights
+    under the four patches at t = 0, ``zr0`` (4, nsim) corner-major; suspensions at static deflection.
+
+    The body plane fitted (least squares) through the four road heights: the static equilibrium
+    over that road when it has no warp (any two-track road with rear_lag = 0, identical tracks),
+    else a transient in the warm-up. The roll column of the fit is orthogonal to heave and pitch,
+    so the fit is the plane through the axle means plus the roll of the left-right differences
+    (exactly 0 for identical tracks). The engine and the full-car tasks both start here."""
+    a, b = params.body.cg_to_front_axle, params.body.cg_to_rear_axle
+    tf, tr = params.body.track_front, params.body.track_rear
+    front_mean, rear_mean = 0.5 * (zr0[0] + zr0[1]), 0.5 * (zr0[2] + zr0[3])
+    heave = (b * front_mean + a * rear_mean) / (a + b)
+    pitch = (rear_mean - front_mean) / (a + b)
+    roll = (tf * (zr0[0] - zr0[1]) + tr * (zr0[2] - zr0[3])) / (tf * tf + tr * tr)
+    return heave, pitch, roll
+
+
 def _simulate(
     fcm: FullCarModel,
     stepper: _Single | _Batched,
@@ -283,17 +301,7 @@ def _simulate(
     zr0 = np.stack([heights(np.array([o]), t)[0][road_index] for t, o in zip(tracks, offsets)])  # (4, nsim)
     stepper.qpos[:, :] = 0.0
     stepper.qvel[:, :] = 0.0
-    # Start with the body plane fitted (least squares) through the four road heights at t = 0 and
-    # the suspensions at static deflection: the static equilibrium over that road when it has no
-    # warp (any two-track road with rear_lag = 0, identical tracks), else a transient in the warm-up.
-    # The roll column of the fit is orthogonal to heave and pitch, so the fit is the plane through
-    # the axle means plus the roll of the left-right differences (exactly 0 for identical tracks).
-    a, b = params.body.cg_to_front_axle, params.body.cg_to_rear_axle
-    tf, tr = params.body.track_front, params.body.track_rear
-    front_mean, rear_mean = 0.5 * (zr0[0] + zr0[1]), 0.5 * (zr0[2] + zr0[3])
-    stepper.qpos[:, ib[0]] = (b * front_mean + a * rear_mean) / (a + b)
-    stepper.qpos[:, ib[1]] = (rear_mean - front_mean) / (a + b)
-    stepper.qpos[:, ib[2]] = (tf * (zr0[0] - zr0[1]) + tr * (zr0[2] - zr0[3])) / (tf * tf + tr * tr)
+    stepper.qpos[:, ib[0]], stepper.qpos[:, ib[1]], stepper.qpos[:, ib[2]] = start_pose(params, zr0)
 
     strut = lambda: np.zeros(ns)  # noqa: E731
     observation = FullCarObservation(

@@ -336,6 +336,19 @@ class McapLog:
     def metrics(self) -> dict[str, float]:
         return {k: float(v) for k, v in self.metadata.get("metrics", {}).items()}
 
+    def corners(self, name: str) -> np.ndarray:
+        """A full-car signal of all four corners, (n, 4) in the order fl, fr, rl, rr.
+
+        The file keeps one scalar field a corner, ``<name>_fl`` ... ``<name>_rr`` (what Foxglove's
+        plot panel takes as ``/signals.<name>_fl``); this stacks them. KeyError if a corner is missing.
+        """
+        from .full_car import CORNERS
+
+        missing = [c for c in CORNERS if f"{name}_{c}" not in self.signals]
+        if missing:
+            raise KeyError(f"no per-corner signal {name!r} (missing {', '.join(f'{name}_{c}' for c in missing)})")
+        return np.stack([self.signals[f"{name}_{c}"] for c in CORNERS], axis=1)
+
 
 def read_log(path: str | os.PathLike) -> McapLog:
     """Read a log written by `McapRecorder` (also a ``.partial`` one left by a killed run).

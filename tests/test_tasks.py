@@ -24,13 +24,22 @@ from regen_mj.model import build_quarter_car, refill_road
 from regen_mj.params import ParameterError
 from regen_mj.road import RoadProfile, hfield_data
 from regen_mj.rollout import RunConfig, run
-from regen_mj.tasks import quarter_car
+from regen_mj.tasks import full_car, quarter_car
 
 DT = 5e-4
 SHORT = 0.25  # [s] episodes of the equivalence tests: 500 physics steps
 SUITE_TIME = 0.2  # [s] episodes of the whole-suite tests: 40 agent steps at the default 5 ms
 # Options that make a task's episode short enough for the suite tests (others: SUITE_TIME only).
-SHORT_KWARGS = {("quarter_car", "bump"): {"time_limit": 0.5, "start_range": (0.5, 2.0)}}
+SHORT_KWARGS = {("quarter_car", "bump"): {"time_limit": 0.5, "start_range": (0.5, 2.0)},
+                ("full_car", "roll_bump"): {"time_limit": 0.7, "event_range": (0.5, 0.6)},
+                ("full_car", "pitch_step"): {"time_limit": 0.7, "event_range": (0.5, 0.6)}}
+DOMAINS = {"quarter_car": quarter_car, "full_car": full_car}  # each domain's module
+STRUTS = {"quarter_car": 1, "full_car": 4}  # action size: one command per strut
+
+
+def _max_current(physics) -> float:
+    params = physics.vehicle if hasattr(physics, "vehicle") else physics.params
+    return params.elemrd.max_current
 
 
 class Probe:
@@ -175,12 +184,13 @@ def test_task_conforms_to_spec(domain, task, privileged):
     env, steps, terms = _random_trajectory(domain, task, 0, privileged=privileged)
     obs_spec = env.observation_spec()
     keys = list(obs_spec)
+    module = DOMAINS[domain]
     has_privileged = [k for k in keys if k.startswith(quarter_car.PRIVILEGED_PREFIX)]
     assert bool(has_privileged) == privileged
-    assert keys[: len(quarter_car.MEASURED)] == list(quarter_car.MEASURED)
+    assert keys[: len(module.MEASURED)] == list(module.MEASURED)
     spec = env.action_spec()
-    assert spec.shape == (1,) and spec.minimum[0] == 0.0
-    assert spec.maximum[0] == env.physics.vehicle.elemrd.max_current
+    assert spec.shape == (STRUTS[domain],) and np.all(spec.minimum == 0.0)
+    assert np.all(spec.maximum == _max_current(env.physics))
     time_limit = SHORT_KWARGS.get((domain, task), {}).get("time_limit", SUITE_TIME)
     assert len(steps) == 1 + round(time_limit / env.control_timestep())
     for i, step in enumerate(steps):
@@ -194,7 +204,8 @@ def test_task_conforms_to_spec(domain, task, privileged):
             assert isinstance(step.reward, float) and 0.0 <= step.reward <= 1.0
             assert isinstance(step.discount, float) and step.discount == 1.0
             t = terms[i - 1]
-            assert all(0.0 <= t[k] <= 1.0 for k in quarter_car.REWARD_TERMS)
+            assert list(t) == list(module.REWARD_TERMS)
+            assert all(0.0 <= t[k] <= 1.0 for k in module.REWARD_TERMS)
             w = env.task.reward_weights
             assert step.reward == pytest.approx(sum(w[k] * t[k] for k in t), rel=1e-15, abs=0)
     assert steps[-1].last()
@@ -249,14 +260,27 @@ def test_reset_redraws_the_road_and_refills_the_heightfield(domain, task):
     for _ in range(2):
         env.reset()
         road = physics.road
-        seen.append(road.heights.copy())
-        compiled = build_quarter_car(physics.vehicle, road=road, timestep=physics.timestep()).model
+        if domain == "full_car":
+            from regen_mj.full_car import build_full_car
+
+            seen.append(np.concatenate([road.left.heights, road.right.heights]))
+            compiled = build_full_car(physics.params, left=road.left, right=road.right,
+                                      timestep=physics.timestep()).model
+        else:
+            seen.append(road.heights.copy())
+            compiled = build_quarter_car(physics.vehicle, road=road, timestep=physics.timestep()).model
         model = physics.model.ptr
         np.testing.assert_array_equal(model.hfield_data, compiled.hfield_data)
         np.testing.assert_array_equal(model.hfield_size, compiled.hfield_size)
         np.testing.assert_array_equal(model.geom_pos, compiled.geom_pos)
-        assert physics.body_position()[0] == road.height_at(0.0)  # static equilibrium over the road
-        assert physics.step_index == 0 and physics.suspension_velocity()[0] == 0.0
+        if domain == "full_car":  # the engine's start: the body plane through the four road heights
+            from regen_mj.full_car_rollout import start_pose
+
+            np.testing.assert_array_equal(physics.body_pose(),
+                                          np.concatenate(start_pose(physics.params, physics.road_height()[:, None])))
+        else:
+            assert physics.body_position()[0] == road.height_at(0.0)  # static equilibrium over the road
+        assert physics.step_index == 0 and np.all(physics.suspension_velocity() == 0.0)
     assert not np.array_equal(*seen)
 
 
@@ -267,7 +291,7 @@ def test_environment_kwargs_and_fresh_observation_arrays(domain, task):
     env = _load(domain, task, 0, environment_kwargs={"n_sub_steps": 3})
     assert env.control_timestep() == pytest.approx(3 * DT)
     first = env.reset()
-    second = env.step(np.array([0.3]))
+    second = env.step(np.full(STRUTS[domain], 0.3))
     for key, value in first.observation.items():
         assert not np.may_share_memory(value, second.observation[key]), key
 

@@ -8,8 +8,8 @@ time_step = env.reset()
 
 Domains are modules with a ``SUITE`` (`registry.TaggedTasks`) of factories
 ``factory(time_limit=..., random=None, ..., environment_kwargs=None) -> control.Environment``.
-To add one (e.g. the full car), write ``regen_mj/tasks/<domain>.py`` like ``quarter_car.py``
-and add it to ``_DOMAINS`` below. See docs/tasks.md.
+To add one, write ``regen_mj/tasks/<domain>.py`` like ``quarter_car.py`` (or ``full_car.py``,
+four struts) and add it to ``_DOMAINS`` below. See docs/tasks.md.
 """
 
 from __future__ import annotations
@@ -46,10 +46,11 @@ _choose_gl_backend()
 from dm_control.rl import control  # noqa: E402  (after the backend choice)
 
 from ..params import ParameterError  # noqa: E402
-from . import quarter_car  # noqa: E402
+from . import full_car, quarter_car  # noqa: E402
 from .adapter import ControllerPolicy, EpisodeLog, run_episode  # noqa: E402
 
 _DOMAINS = {
+    "full_car": full_car,
     "quarter_car": quarter_car,
 }
 

@@ -53,7 +53,8 @@ def _quat_xyzw(wxyz: np.ndarray) -> list[float]:
 
 
 def _path(*parts: str) -> str:
-    # meshcat paths are "/"-separated; a "/" inside a MuJoCo name would add a level, which is fine.
+    # meshcat paths are "/"-separated; a "/" inside a body name adds a level (harmless: a body node
+    # carries no geometry of its own); primitive names have theirs replaced (Replay.commands).
     return "/".join([ROOT] + [p.strip("/") for p in parts])
 
 
@@ -144,7 +145,10 @@ class Replay:
         cmds.append({"type": "set_property", "path": "/Grid", "property": "visible", "value": False})
         cmds.append({"type": "set_property", "path": "/Axes", "property": "visible", "value": False})
         for prim in scene.primitives:
-            path = _path(prim.body, prim.name)
+            # One level per primitive: a "/" in its name ("antenna/cap_top", "fl_elemrd/rod")
+            # would nest it under its sibling's node and compose their transforms (a capsule's
+            # end caps then land beside it).
+            path = _path(prim.body, prim.name.replace("/", ":"))
             obj = SetObject(_meshcat_object(prim), path=MeshcatPath(tuple(path.strip("/").split("/"))))
             cmds.append(obj.lower())
             cmds.append(_matrix_command(path, _local_matrix(prim)))

@@ -1,0 +1,694 @@
+"""The full-car domain: four ELEMRDs on a 7-DOF car, in the dm_control suite's shape.
+
+`Physics` is the full car of `regen_mj.full_car.build_full_car` (models/full_car.xml with
+models/corner.xml attached as fl, fr, rl, rr) stepped with the full-car engine's per-step protocol
+(`regen_mj.full_car_rollout`): before every MuJoCo step the four strut forces come from
+`regen_mj.strut.StrutDrive` over the four struts (the agent's four held commands, the current
+deflections and velocities), the road heights under the four patches go to the tire actuators'
+ctrl and the carrier mocap moves to x = u k dt + b. So a controller gives the same trajectory here
+as in ``regen-mj run --model full_car`` (tests/test_tasks.py). Tasks: ``ride`` (a two-track ISO 8608
+road with left/right coherence, redrawn every episode), ``roll_bump`` (a bump under the left
+track) and ``pitch_step`` (a step under both tracks), the engine's scenarios at a time drawn
+every episode. See docs/tasks.md.
+
+Corner order everywhere: fl, fr, rl, rr (`regen_mj.full_car.CORNERS`); the action is the four
+coil currents [A] in that order.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import wrapper
+from dm_control.rl import control
+from dm_env import specs
+
+from ..analysis import road_input_power, stationary_rms
+from ..full_car import CORNERS, FullCarModel, FullCarParams, build_full_car, check_timestep, track_field
+from ..full_car_rollout import (EVENT_DELAY, FullCarObservation, _CornerMap, _scenario_tracks,
+                                _strut_vehicle, make_tracks, start_pose)
+from ..params import ParameterError
+from ..road import RoadSpec
+from ..road_tracks import TwoTrackRoad
+from ..rollout import RunConfig
+from ..strut import OUTPUTS, StrutDrive
+from .quarter_car import DEFAULT_TIMESTEP, PRIVILEGED_PREFIX, ROAD_SEED_HIGH, _environment, _episode_config
+from .registry import TaggedTasks
+
+RIDE_TIME_LIMIT = 10.0  # [s]
+EVENT_TIME_LIMIT = 3.0  # roll_bump, pitch_step [s]
+COHERENCES = ("iso", "none", "full")
+
+MEASURED = (
+    # per corner, (4,) in the order fl, fr, rl, rr:
+    "body_acceleration",  # zs_c'' of the body point above the corner [m/s^2], over the last physics step
+    "wheel_acceleration",  # zt_c'' [m/s^2], over the last physics step
+    "suspension_deflection",  # zs_c - zt_c from static equilibrium [m]
+    "suspension_velocity",  # v_c = zs_c' - zt_c' [m/s]
+    "body_velocity",  # zs_c' [m/s]
+    "wheel_velocity",  # zt_c' [m/s]
+    # the body, (3,) as (heave, pitch, roll):
+    "body_rates",  # z' [m/s], theta' [rad/s], phi' [rad/s] (an IMU's gyro and integrated accelerometer)
+    "body_accelerations",  # z'' [m/s^2], theta'' [rad/s^2], phi'' [rad/s^2], over the last physics step
+)
+PRIVILEGED = (
+    "tire_deflection",  # zt_c - zr_c from static equilibrium [m], (4,)
+    "road_height",  # zr_c under each contact patch [m], (4,)
+    "body_position",  # zs_c from static equilibrium [m], (4,)
+    "body_pose",  # heave z [m], pitch theta [rad], roll phi [rad], (3,)
+)
+REWARD_TERMS = ("comfort", "attitude", "road_holding", "energy")
+DEFAULT_REWARD_WEIGHTS = {"comfort": 0.3, "attitude": 0.15, "road_holding": 0.45, "energy": 0.1}
+
+SUITE = TaggedTasks()
+
+
+class Physics(dm_mujoco.Physics):
+    """The full car with its four strut drives. Accessors return copies [SI].
+
+    Build with `Physics.from_params`. ``set_command`` holds the agent's four commands; ``step(n)``
+    runs n MuJoCo steps, each preceded by what `regen_mj.full_car_rollout` does before its step
+    (strut forces into the ``<c>_elemrd`` actuators, road heights into the ``<c>_tire`` ones, the
+    carrier to x = u k dt + b). Step k is an integer, so x and t are u k dt and k dt exactly.
+    Accelerations belong to the last physics step (qacc at the state before it), as in the engine.
+    """
+
+    # -- construction --------------------------------------------------------------------------
+    @classmethod
+    def from_params(cls, params: FullCarParams | None = None, *, road: TwoTrackRoad, speed: float,
+                    timestep: float = DEFAULT_TIMESTEP, action: str = "current",
+                    rear_lag: float | None = None) -> Physics:
+        """Compile the full car over ``road`` (its grid fixes the heightfield) at ``speed`` [m/s].
+
+        ``action``: "current" (four coil currents [A]) or "force" (four ideal strut forces [N], no
+        ELEMRD). ``rear_lag`` [m]: how far behind the fronts the rears read the tracks (default the
+        wheelbase, as in the engine)."""
+        if action not in OUTPUTS:
+            raise ParameterError(f"action = {action!r}: accepted are 'current', 'force'")
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+            raise ParameterError(f"speed = {speed!r}: accepted range is a finite number > 0 [m/s]")
+        params = params or FullCarParams()
+        check_timestep(timestep, params)
+        fcm = build_full_car(params, left=road.left, right=road.right, timestep=timestep)
+        lag = params.body.wheelbase if rear_lag is None else float(rear_lag)
+        if not (math.isfinite(lag) and lag >= 0):
+            raise ParameterError(f"rear_lag = {rear_lag!r} m: accepted range is a finite number >= 0")
+        physics = cls.from_model(wrapper.MjModel(fcm.model))
+        physics._configure(fcm, float(speed), action, lag)
+        physics.start_episode(road)
+        return physics
+
+    def _configure(self, fcm: FullCarModel, speed: float, action: str, lag: float) -> None:
+        self._fcm = fcm
+        self._speed = speed
+        self._lag = lag
+        self._dt = float(self.model.opt.timestep)
+        params = fcm.params
+        self._drive = StrutDrive(_strut_vehicle(params), action, 4, self._dt)
+        self._elemrd = self._drive.elemrd
+        self._kt = params.per_corner("tire_stiffness")  # (4,) [N/m]
+        self._corner_map = _CornerMap(-params.corner_x, params.corner_y, 1)
+        self._command = np.zeros(4)
+        self._force = np.zeros(4)
+        self._body_acc3 = np.zeros(3)  # heave, pitch, roll accelerations of the last physics step
+        self._sus_acc = np.zeros(4)  # (zs_c - zt_c)'' of the last physics step
+        self._step_index = 0
+        self._records: dict[str, np.ndarray] = {}
+        self._hfield = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_HFIELD, "road")
+        self._road_geom = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_GEOM, "road")
+        self._bind()
+
+    def _bind(self) -> None:
+        """Live (1, ...) views on mjData, the layout of the engine's single stepper."""
+        raw = self.data.ptr
+        f = self._fcm
+        self._raw = raw
+        self._qpos = raw.qpos[None, :]
+        self._qvel = raw.qvel[None, :]
+        self._qacc = raw.qacc[None, :]
+        self._ctrl = raw.ctrl[None, :]
+        self._mocap_x = raw.mocap_pos[None, :, :][:, f.carrier_mocap, :1]
+        ib, db = f.body_qpos, f.body_dof
+        consecutive = lambda idx: slice(int(idx[0]), int(idx[0]) + 3) if list(idx) == list(range(idx[0], idx[0] + 3)) else idx  # noqa: E731
+        self._body_q, self._body_d = consecutive(ib), consecutive(db)
+        # The engine's observation, filled in place (FullCarLQR reads qpos, qvel and nsim too).
+        strut = lambda: np.zeros(4)  # noqa: E731
+        o = FullCarObservation(body_position=strut(), suspension_deflection=strut(),
+                               suspension_velocity=strut(), body_velocity=strut(),
+                               body_acceleration=strut(), road_height=strut())
+        o.qpos, o.qvel, o.nsim, o.time = self._qpos, self._qvel, 1, 0.0
+        self._observation = o
+        self._o = {name: getattr(o, name).reshape(4, 1) for name in (
+            "body_position", "suspension_deflection", "suspension_velocity", "body_velocity",
+            "body_acceleration", "road_height")}
+
+    def copy(self, share_model: bool = False) -> Physics:
+        """A copy with its own mjData, strut state, road and episode position."""
+        new = super().copy(share_model=share_model)
+        new._configure(self._fcm, self._speed, self._drive.output, self._lag)
+        new._set_road_arrays(self._road, self._travel, self._road_heights)
+        new._step_index = self._step_index
+        new._command[:] = self._command
+        new._force[:] = self._force
+        new._body_acc3[:] = self._body_acc3
+        new._sus_acc[:] = self._sus_acc
+        new._drive.current = self._drive.current.copy()
+        new._drive.yield_force = self._drive.yield_force.copy()
+        for name, value in self._o.items():
+            new._o[name][:] = value
+        new._observation.time = self._observation.time
+        new._records = {k: v.copy() for k, v in self._records.items()}
+        return new
+
+    # -- episode -------------------------------------------------------------------------------
+    def start_episode(self, road: TwoTrackRoad) -> None:
+        """The engine's start over ``road``: keyframe, body plane through the four road heights at
+        t = 0 (`regen_mj.full_car_rollout.start_pose`), no velocity, no current; heightfield refilled."""
+        f = self._fcm
+        model = self.model.ptr
+        tf = track_field(road.left, road.right)
+        nrow, ncol = int(model.hfield_nrow[self._hfield]), int(model.hfield_ncol[self._hfield])
+        if tf.data.shape != (nrow, ncol):
+            raise ParameterError(f"road of {tf.data.shape[1]} samples: accepted is this task's grid of {ncol}")
+        adr = int(model.hfield_adr[self._hfield])
+        model.hfield_data[adr:adr + nrow * ncol] = tf.data.ravel()
+        model.hfield_size[self._hfield] = [tf.half_length, 1.5 * f.params.body.track_front, tf.elevation, 0.05]
+        model.geom_pos[self._road_geom] = [tf.x_center, 0.0, tf.base]
+        if self._contexts is not None:  # a renderer holds the old heightfield
+            with self._contexts.gl.make_current() as ctx:
+                ctx.call(mujoco.mjr_uploadHField, model, self._contexts.mujoco.ptr, self._hfield)
+
+        # The engine's road lookup over every step the road covers (the same float operations):
+        # rears at x_k = u k dt, fronts at x_k + lag; corners read (left, right, left, right).
+        u, dt = self._speed, self._dt
+        nsteps = int(math.floor((road.end - self._lag) / (u * dt) + 1e-9)) + 1
+        if nsteps < 2 or road.start > 0:
+            raise ParameterError(f"road covers x = {road.start:g} to {road.end:g} m: accepted is a road "
+                                 f"from x <= 0 covering at least two physics steps plus the lag {self._lag:g} m")
+        travel = u * np.arange(nsteps) * dt
+        travel = travel[travel + self._lag <= road.end]
+        tracks = (road.left.heights, road.right.heights, road.left.heights, road.right.heights)
+        offsets = (self._lag, self._lag, 0.0, 0.0)
+        spacing, origin, nx = road.spacing, road.start, road.left.nx
+
+        def heights(x: np.ndarray, grid: np.ndarray) -> np.ndarray:
+            g = (x - origin) / spacing
+            j = np.minimum(g.astype(np.int64), nx - 2)
+            w = g - j
+            return grid[j] * (1.0 - w)[:, None] + grid[j + 1] * w[:, None]
+
+        zr = np.stack([heights(travel + o, t[:, None])[:, 0] for t, o in zip(tracks, offsets)], axis=1)
+        zr0 = np.stack([heights(np.array([o]), t[:, None])[0] for t, o in zip(tracks, offsets)])  # (4, 1)
+        self._set_road_arrays(road, travel, zr)
+
+        mujoco.mj_resetDataKeyframe(model, self._raw, f.keyframe)
+        self._qpos[:, :] = 0.0
+        self._qvel[:, :] = 0.0
+        ib = f.body_qpos
+        self._qpos[:, ib[0]], self._qpos[:, ib[1]], self._qpos[:, ib[2]] = start_pose(f.params, zr0)
+        self._drive.reset()
+        self._step_index = 0
+        self._command[:] = 0.0
+        self._force[:] = 0.0
+        self._body_acc3[:] = 0.0
+        self._sus_acc[:] = 0.0
+        self._o["body_acceleration"][:] = 0.0
+        self._records = {}
+        self._fill_observation(0)
+
+    def _set_road_arrays(self, road: TwoTrackRoad, travel: np.ndarray, heights: np.ndarray) -> None:
+        self._road = road
+        self._travel = travel  # (K,) x of the rear patches at step k [m]
+        self._road_heights = heights  # (K, 4) zr of each corner at step k [m]
+
+    def _fill_observation(self, k: int) -> None:
+        """The engine's observation at step k from the current state (same operations)."""
+        f, o = self._fcm, self._o
+        o["road_height"][:, 0] = self._road_heights[k]
+        self._observation.time = k * self._dt
+        o["suspension_deflection"][:] = self._qpos[:, f.suspension_qpos].T
+        o["suspension_velocity"][:] = self._qvel[:, f.suspension_dof].T
+        self._corner_map(self._qpos[:, self._body_q], o["body_position"])
+        self._corner_map(self._qvel[:, self._body_d], o["body_velocity"])
+
+    # -- stepping ------------------------------------------------------------------------------
+    def set_command(self, command: Any) -> None:
+        """Hold ``command`` (shape (4,), fl fr rl rr: coil currents [A] or strut forces [N])."""
+        value = np.asarray(command, dtype=np.float64)
+        if value.shape not in ((4,), (4, 1)) or not np.all(np.isfinite(value)):
+            raise ParameterError(
+                f"action = {command!r}: accepted is four finite {self.action} values, shape (4,)")
+        self._command[:] = value.reshape(4)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` physics steps with the held commands, the forces recomputed before each."""
+        nstep = int(nstep)
+        k0 = self._step_index
+        if k0 + nstep >= self._travel.size:
+            raise ParameterError(
+                f"episode step {k0 + nstep} at x = {self._speed * (k0 + nstep) * self._dt:.3f} m: the road "
+                f"ends at x = {self._road.end:g} m (accepted are steps < {self._travel.size})")
+        f = self._fcm
+        ie, it, db = f.elemrd_actuator, f.tire_actuator, f.body_dof
+        model, raw, drive, command = self.model.ptr, self._raw, self._drive, self._command
+        ctrl, qacc, mocap_x = self._ctrl, self._qacc, self._mocap_x
+        o, x_cg = self._o, f.params.body.cg_to_rear_axle
+        deflection = self._observation.suspension_deflection
+        velocity = self._observation.suspension_velocity
+        rec = {name: np.empty((nstep, 4)) for name in ("suspension_deflection", "suspension_velocity",
+                                                      "body_position", "road_height", "force",
+                                                      "yield_force", "current")}
+        rec["body_accelerations"] = np.empty((nstep, 3))
+        with self.check_invalid_state():
+            for i in range(nstep):
+                k = k0 + i
+                self._fill_observation(k)
+                force = drive.step(command, deflection, velocity)
+                ctrl[:, ie] = force.reshape(4, 1).T
+                ctrl[:, it] = o["road_height"].T
+                mocap_x[:, 0] = self._travel[k] + x_cg
+                rec["suspension_deflection"][i] = deflection
+                rec["suspension_velocity"][i] = velocity
+                rec["body_position"][i] = self._observation.body_position
+                rec["road_height"][i] = self._observation.road_height
+                rec["force"][i] = force
+                rec["yield_force"][i] = drive.yield_force
+                rec["current"][i] = drive.current
+                mujoco.mj_step(model, raw)
+                self._body_acc3[:] = qacc[0, db]
+                self._sus_acc[:] = qacc[0, f.suspension_dof]
+                self._corner_map(qacc[:, self._body_d], o["body_acceleration"])
+                rec["body_accelerations"][i] = self._body_acc3
+        self._force[:] = force
+        self._step_index = k0 + nstep
+        self._fill_observation(self._step_index)  # what a policy sees before the next step
+        self._records = rec
+
+    def last_interval(self) -> dict[str, np.ndarray]:
+        """Signals of each physics sub-step of the last ``step`` call [SI], as the engine logs them.
+
+        (n, 4) per corner: suspension_deflection, suspension_velocity, road_height, force,
+        coil_current, dynamic_tire_load Kt (zs_c - x_c - zr_c), power_regenerated i^2 Ra (the
+        engine's ``power_load``); (n, 3): body_accelerations (heave, pitch, roll). Empty before
+        the first step."""
+        r = self._records
+        if not r:
+            return {k: np.zeros((0, 4)) for k in ("suspension_deflection", "suspension_velocity", "road_height",
+                                                  "force", "coil_current", "dynamic_tire_load",
+                                                  "power_regenerated")} | {"body_accelerations": np.zeros((0, 3))}
+        x, v = r["suspension_deflection"], r["suspension_velocity"]
+        if self._elemrd is None:
+            power = np.zeros_like(v)
+        else:
+            power = self._elemrd.damping_parts(x, v, r["yield_force"])[2]
+        return {
+            "suspension_deflection": x.copy(),
+            "suspension_velocity": v.copy(),
+            "road_height": r["road_height"].copy(),
+            "force": r["force"].copy(),
+            "coil_current": r["current"].copy(),
+            "dynamic_tire_load": self._kt * (r["body_position"] - x - r["road_height"]),
+            "power_regenerated": power,
+            "body_accelerations": r["body_accelerations"].copy(),
+        }
+
+    # -- what the controllers of regen_mj.control see -------------------------------------------
+    def controller_observation(self) -> FullCarObservation:
+        """The `FullCarObservation` the engine gives at this step (4 struts, corner-major; live)."""
+        return self._observation
+
+    # -- named accessors -----------------------------------------------------------------------
+    @property
+    def params(self) -> FullCarParams:
+        return self._fcm.params
+
+    @property
+    def action(self) -> str:
+        """"current" or "force": what `set_command` takes."""
+        return self._drive.output
+
+    @property
+    def speed(self) -> float:
+        """Vehicle speed u [m/s]."""
+        return self._speed
+
+    @property
+    def road(self) -> TwoTrackRoad:
+        """This episode's two tracks."""
+        return self._road
+
+    @property
+    def step_index(self) -> int:
+        """Physics steps k since the episode began (t = k dt)."""
+        return self._step_index
+
+    def action_spec(self) -> specs.BoundedArray:
+        """Four coil currents in [0, I_max] A, or strut forces within the actuators' ctrlrange [N]."""
+        if self.action == "current":
+            low, high, name = 0.0, self.params.elemrd.max_current, "coil_current"
+        else:
+            low, high = (float(v) for v in self.model.ptr.actuator_ctrlrange[self._fcm.elemrd_actuator[0]])
+            name = "strut_force"
+        return specs.BoundedArray((4,), np.float64, np.full(4, low), np.full(4, high), name=name)
+
+    def travel(self) -> float:
+        """x of the rear contact patches along the road, u k dt [m]."""
+        return float(self._travel[self._step_index])
+
+    def body_pose(self) -> np.ndarray:
+        """Heave z [m], pitch theta [rad], roll phi [rad] from static equilibrium, (3,)."""
+        return self._qpos[0, self._fcm.body_qpos].copy()
+
+    def body_rates(self) -> np.ndarray:
+        """z' [m/s], theta' [rad/s], phi' [rad/s], (3,)."""
+        return self._qvel[0, self._fcm.body_dof].copy()
+
+    def body_accelerations(self) -> np.ndarray:
+        """z'' [m/s^2], theta'' [rad/s^2], phi'' [rad/s^2] over the last physics step, (3,)."""
+        return self._body_acc3.copy()
+
+    def body_position(self) -> np.ndarray:
+        """zs_c of the body point above each corner [m], (4,)."""
+        return self._observation.body_position.copy()
+
+    def body_velocity(self) -> np.ndarray:
+        """zs_c' [m/s], (4,)."""
+        return self._observation.body_velocity.copy()
+
+    def body_acceleration(self) -> np.ndarray:
+        """zs_c'' over the last physics step [m/s^2], (4,); zero at the start of an episode."""
+        return self._observation.body_acceleration.copy()
+
+    def suspension_deflection(self) -> np.ndarray:
+        """SWS zs_c - zt_c from static equilibrium [m], (4,)."""
+        return self._observation.suspension_deflection.copy()
+
+    def suspension_velocity(self) -> np.ndarray:
+        """v_c = zs_c' - zt_c' [m/s], (4,)."""
+        return self._observation.suspension_velocity.copy()
+
+    def wheel_velocity(self) -> np.ndarray:
+        """zt_c' [m/s], (4,)."""
+        return self._observation.body_velocity - self._observation.suspension_velocity
+
+    def wheel_acceleration(self) -> np.ndarray:
+        """zt_c'' over the last physics step [m/s^2], (4,)."""
+        return self._observation.body_acceleration - self._sus_acc
+
+    def road_height(self) -> np.ndarray:
+        """zr_c under each contact patch now [m], (4,)."""
+        return self._road_heights[self._step_index].copy()
+
+    def tire_deflection(self) -> np.ndarray:
+        """zt_c - zr_c from static equilibrium [m], (4,); positive when the tire unloads."""
+        o = self._observation
+        return o.body_position - o.suspension_deflection - self._road_heights[self._step_index]
+
+    def dynamic_tire_load(self) -> np.ndarray:
+        """DTL Kt (zt_c - zr_c) [N], (4,)."""
+        return self._kt * self.tire_deflection()
+
+    def strut_force(self) -> np.ndarray:
+        """F_c applied over the last physics step [N] (paper sign: F v >= 0 damps), (4,)."""
+        return self._force.copy()
+
+    def coil_current(self) -> np.ndarray:
+        """MR coil currents applied over the last physics step, after clipping [A], (4,)."""
+        return self._drive.current.copy()
+
+
+class FullCarTask(control.Task):
+    """Common part of the full-car tasks: four commands, observations, reward.
+
+    Reward per control step, in [0, 1], the weighted sum of four terms, each averaged over the
+    physics sub-steps of the step (`Physics.last_interval`):
+
+    * comfort = exp(-(z'' / a_s)^2 / 2), z'' the heave acceleration [m/s^2];
+    * attitude = exp(-((theta'' / p_s)^2 + (phi'' / r_s)^2) / 4), the geometric mean of the pitch
+      and roll terms [rad/s^2];
+    * road_holding = the mean over the four corners of exp(-(DTL_c / F_s)^2 / 2) [N];
+    * energy = min(P / P_s, 1), P the power into the four generators' loads [W] (0 for "force").
+
+    Weights default to comfort 0.3, attitude 0.15, road_holding 0.45, energy 0.1. Parameters as
+    in `regen_mj.tasks.quarter_car.SuspensionTask` (``random``, ``privileged``, ``road_seed``,
+    ``reward_weights``); the privileged observations are tire_deflection, road_height,
+    body_position (per corner) and body_pose.
+    """
+
+    def __init__(self, *, random: Any = None, privileged: bool = False, road_seed: int | None = None,
+                 reward_weights: dict[str, float] | None = None, scales: dict[str, float]):
+        if not isinstance(random, np.random.RandomState):
+            random = np.random.RandomState(random)
+        self._random = random
+        self.privileged = bool(privileged)
+        if road_seed is not None and not (isinstance(road_seed, (int, np.integer))
+                                          and not isinstance(road_seed, bool) and road_seed >= 0):
+            raise ParameterError(f"road_seed = {road_seed!r}: accepted is None or an integer >= 0")
+        self._fixed_road_seed = None if road_seed is None else int(road_seed)
+        self.road_seed: int | None = None
+        self.reward_weights = _check_weights(reward_weights)
+        for name in ("comfort_scale", "pitch_scale", "roll_scale", "holding_scale", "power_scale"):
+            value = scales.get(name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0")
+        unknown = sorted(set(scales) - {"comfort_scale", "pitch_scale", "roll_scale", "holding_scale",
+                                        "power_scale"})
+        if unknown:
+            raise ParameterError(f"scales {', '.join(unknown)}: accepted are comfort_scale, pitch_scale, "
+                                 "roll_scale, holding_scale, power_scale")
+        self.scales = dict(scales)
+
+    @property
+    def random(self) -> np.random.RandomState:
+        return self._random
+
+    def make_road(self, seed: int) -> TwoTrackRoad:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def initialize_episode(self, physics: Physics) -> None:
+        if self._fixed_road_seed is not None:
+            self.road_seed = self._fixed_road_seed
+        else:
+            self.road_seed = int(self._random.randint(0, ROAD_SEED_HIGH))
+        physics.start_episode(self.make_road(self.road_seed))
+
+    def before_step(self, action: Any, physics: Physics) -> None:
+        physics.set_command(action)
+
+    def action_spec(self, physics: Physics) -> specs.BoundedArray:
+        return physics.action_spec()
+
+    def observation_keys(self) -> tuple[str, ...]:
+        privileged = tuple(PRIVILEGED_PREFIX + k for k in PRIVILEGED) if self.privileged else ()
+        return MEASURED + privileged
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        obs = collections.OrderedDict()
+        for key in MEASURED:
+            obs[key] = getattr(physics, key)()
+        if self.privileged:
+            for key in PRIVILEGED:
+                obs[PRIVILEGED_PREFIX + key] = getattr(physics, key)()
+        return obs
+
+    def reward_terms(self, physics: Physics) -> collections.OrderedDict:
+        """Each reward term in [0, 1] over the last control step (zeros before the first step)."""
+        s = physics.last_interval()
+        n = s["force"].shape[0]
+        if n == 0:
+            return collections.OrderedDict((k, 0.0) for k in REWARD_TERMS)
+        acc = s["body_accelerations"]
+        a = acc[:, 0] / self.scales["comfort_scale"]
+        p = acc[:, 1] / self.scales["pitch_scale"]
+        r = acc[:, 2] / self.scales["roll_scale"]
+        f = s["dynamic_tire_load"] / self.scales["holding_scale"]
+        power = s["power_regenerated"].sum(axis=1) / self.scales["power_scale"]
+        return collections.OrderedDict((
+            ("comfort", float(np.exp(-0.5 * a * a).sum()) / n),
+            ("attitude", float(np.exp(-0.25 * (p * p + r * r)).sum()) / n),
+            ("road_holding", float(np.exp(-0.5 * f * f).sum()) / (4 * n)),
+            ("energy", float(np.minimum(np.maximum(power, 0.0), 1.0).sum()) / n),
+        ))
+
+    def get_reward(self, physics: Physics) -> float:
+        terms = self.reward_terms(physics)
+        return float(sum(self.reward_weights[k] * terms[k] for k in REWARD_TERMS))
+
+    def get_termination(self, physics: Physics) -> None:
+        return None  # episodes end at the time limit
+
+
+def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
+    if weights is None:
+        return dict(DEFAULT_REWARD_WEIGHTS)
+    if not isinstance(weights, dict) or set(weights) != set(REWARD_TERMS):
+        raise ParameterError(f"reward_weights = {weights!r}: accepted is a dict with keys {', '.join(REWARD_TERMS)}")
+    out = {}
+    for key in REWARD_TERMS:
+        value = weights[key]
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            raise ParameterError(f"reward_weights[{key!r}] = {value!r}: accepted range is >= 0")
+        out[key] = float(value)
+    if not math.isclose(sum(out.values()), 1.0, rel_tol=0, abs_tol=1e-9):
+        raise ParameterError(f"reward_weights sum to {sum(out.values())!r}: accepted is a sum of 1 (reward in [0, 1])")
+    return out
+
+
+def _attitude_scales(params: FullCarParams, comfort: float) -> dict[str, float]:
+    """Pitch and roll scales [rad/s^2]: the angular accelerations that move an axle (half the
+    wheelbase away) or a side (half the front track away) by the heave scale ``comfort``."""
+    return {"pitch_scale": comfort / (0.5 * params.body.wheelbase),
+            "roll_scale": comfort / (0.5 * params.body.track_front)}
+
+
+class Ride(FullCarTask):
+    """Ride on a two-track ISO 8608 road with left/right ``coherence``, redrawn every episode.
+
+    The episode's road is exactly the road of ``regen-mj run --model full_car --seed S
+    --track-coherence C`` for the same speed, duration (the time limit), timestep and road options
+    (`regen_mj.full_car_rollout.make_tracks`), with S = ``task.road_seed``.
+    Reward scales (defaults): a_s and F_s are the means over the two axles of the exact
+    stationary RMS of SMA and DTL of each axle's passive quarter car (`FullCarParams.quarter_car`,
+    `regen_mj.analysis.stationary_rms`); p_s = a_s / (L / 2), r_s = a_s / (T_f / 2); P_s is the
+    sum over the four wheels of the mean power the road puts into each,
+    pi^2 Kt Gd(n0) n0^2 u (`regen_mj.analysis.road_input_power`).
+    """
+
+    def __init__(self, config: RunConfig, params: FullCarParams, coherence: str, **kwargs: Any):
+        if coherence not in COHERENCES:
+            raise ParameterError(f"coherence = {coherence!r}: accepted are {', '.join(COHERENCES)}")
+        self.config, self.params, self.coherence = config, params, coherence
+        scales = dict(kwargs.pop("scales", None) or {})
+        cars = [params.quarter_car(axle).car for axle in ("front", "rear")]
+        if "comfort_scale" not in scales or "holding_scale" not in scales:
+            ref = [stationary_rms(car, car.passive_damping, config.road, config.speed) for car in cars]
+            scales.setdefault("comfort_scale", 0.5 * (ref[0].sma_rms + ref[1].sma_rms))
+            scales.setdefault("holding_scale", 0.5 * (ref[0].dtl_rms + ref[1].dtl_rms))
+        for key, value in _attitude_scales(params, scales["comfort_scale"]).items():
+            scales.setdefault(key, value)
+        scales.setdefault("power_scale", 2.0 * sum(road_input_power(car, config.road, config.speed) for car in cars))
+        super().__init__(scales=scales, **kwargs)
+
+    def make_road(self, seed: int) -> TwoTrackRoad:
+        return make_tracks(self.config, self.params, coherence=self.coherence, seed=seed)
+
+
+class Event(FullCarTask):
+    """One of the engine's deterministic scenarios, met at a time drawn every episode.
+
+    ``scenario`` "roll-bump" (a raised-cosine bump under the left track) or "pitch-step" (a ramped
+    step under both tracks), as `regen_mj.full_car_rollout` builds them; the fronts meet it at
+    t_e drawn uniformly from ``event_range`` [s] (so a policy must react to what it measures):
+    the road of ``regen-mj run --model full_car --scenario S --warmup (t_e - 0.5)``.
+    Reward scales (defaults): a_s = 2 m/s^2, p_s and r_s from a_s as in `Ride`, F_s = 1000 N,
+    P_s = 400 W (100 W a wheel: the quarter-car bump task's orders of magnitude).
+    """
+
+    def __init__(self, config: RunConfig, params: FullCarParams, scenario: str,
+                 event_range: tuple[float, float], **kwargs: Any):
+        lo, hi = (float(v) for v in event_range)
+        if not (EVENT_DELAY <= lo <= hi < config.duration):
+            raise ParameterError(f"event_range = {event_range!r} s: accepted is {EVENT_DELAY:g} <= low <= high "
+                                 f"< the time limit ({config.duration:g} s)")
+        self.config, self.params, self.scenario, self.event_range = config, params, scenario, (lo, hi)
+        scales = dict(kwargs.pop("scales", None) or {})
+        scales.setdefault("comfort_scale", 2.0)
+        for key, value in _attitude_scales(params, scales["comfort_scale"]).items():
+            scales.setdefault(key, value)
+        scales.setdefault("holding_scale", 1000.0)
+        scales.setdefault("power_scale", 400.0)
+        super().__init__(scales=scales, **kwargs)
+        self.event_time: float | None = None  # t_e of the current episode [s]
+
+    def make_road(self, seed: int) -> TwoTrackRoad:
+        rng = np.random.default_rng(seed)
+        lo, hi = self.event_range
+        self.event_time = float(rng.uniform(lo, hi)) if hi > lo else lo
+        return event_tracks(self.config, self.params, self.scenario, self.event_time)
+
+
+def event_tracks(config: RunConfig, params: FullCarParams, scenario: str, event_time: float) -> TwoTrackRoad:
+    """The engine's ``scenario`` road with the fronts meeting the event at ``event_time`` [s]."""
+    return _scenario_tracks(scenario, dataclasses.replace(config, warmup=event_time - EVENT_DELAY), params)
+
+
+def _config(time_limit: float, speed: float, timestep: float, road: RoadSpec | None,
+            road_spacing: float | None) -> RunConfig:
+    return _episode_config(time_limit, speed, timestep, road, road_spacing)
+
+
+def _make(task: FullCarTask, params: FullCarParams, road: TwoTrackRoad, speed: float, timestep: float,
+          action: str, time_limit: float, environment_kwargs: dict[str, Any] | None) -> control.Environment:
+    physics = Physics.from_params(params, road=road, speed=speed, timestep=timestep, action=action)
+    return _environment(physics, task, time_limit, environment_kwargs)
+
+
+@SUITE.add("benchmarking")
+def ride(time_limit: float = RIDE_TIME_LIMIT, random: Any = None, *, road_class: str = "C",
+         speed: float = 20.0, coherence: str = "iso", road: RoadSpec | None = None,
+         road_spacing: float | None = None, timestep: float = DEFAULT_TIMESTEP,
+         params: FullCarParams | None = None, action: str = "current", privileged: bool = False,
+         road_seed: int | None = None, reward_weights: dict[str, float] | None = None,
+         scales: dict[str, float] | None = None,
+         environment_kwargs: dict[str, Any] | None = None) -> control.Environment:
+    """The full-car ride task: a two-track ISO 8608 road of ``road_class`` (or ``road``) at ``speed``.
+
+    ``coherence``: "iso" (Loehe-Zehelein left/right coherence), "none" or "full". ``scales`` may
+    set comfort_scale [m/s^2], pitch_scale, roll_scale [rad/s^2], holding_scale [N],
+    power_scale [W]. See `Ride` and `FullCarTask`."""
+    params = params or FullCarParams()
+    spec = road if road is not None else RoadSpec(road_class=road_class)
+    config = _config(time_limit, speed, timestep, spec, road_spacing)
+    task = Ride(config, params, coherence, random=random, privileged=privileged, road_seed=road_seed,
+                reward_weights=reward_weights, scales=scales)
+    return _make(task, params, make_tracks(config, params, coherence=coherence, seed=0), speed, timestep,
+                 action, time_limit, environment_kwargs)
+
+
+def _event_task(scenario: str, time_limit: float, random: Any, speed: float,
+                event_range: tuple[float, float], road_spacing: float | None, timestep: float,
+                params: FullCarParams | None, action: str, privileged: bool, road_seed: int | None,
+                reward_weights: dict[str, float] | None, scales: dict[str, float] | None,
+                environment_kwargs: dict[str, Any] | None) -> control.Environment:
+    params = params or FullCarParams()
+    config = _config(time_limit, speed, timestep, None, road_spacing)
+    task = Event(config, params, scenario, event_range, random=random, privileged=privileged,
+                 road_seed=road_seed, reward_weights=reward_weights, scales=scales)
+    road = event_tracks(config, params, scenario, task.event_range[0])
+    return _make(task, params, road, speed, timestep, action, time_limit, environment_kwargs)
+
+
+@SUITE.add("benchmarking")
+def roll_bump(time_limit: float = EVENT_TIME_LIMIT, random: Any = None, *, speed: float = 10.0,
+              event_range: tuple[float, float] = (0.5, 1.5), road_spacing: float | None = None,
+              timestep: float = DEFAULT_TIMESTEP, params: FullCarParams | None = None,
+              action: str = "current", privileged: bool = False, road_seed: int | None = None,
+              reward_weights: dict[str, float] | None = None, scales: dict[str, float] | None = None,
+              environment_kwargs: dict[str, Any] | None = None) -> control.Environment:
+    """A 5 cm raised-cosine bump, 1 m long, under the left track only, met at a random time in
+    ``event_range`` [s] (the engine's ``roll-bump``). See `Event`."""
+    return _event_task("roll-bump", time_limit, random, speed, event_range, road_spacing, timestep, params,
+                       action, privileged, road_seed, reward_weights, scales, environment_kwargs)
+
+
+@SUITE.add("benchmarking")
+def pitch_step(time_limit: float = EVENT_TIME_LIMIT, random: Any = None, *, speed: float = 10.0,
+               event_range: tuple[float, float] = (0.5, 1.5), road_spacing: float | None = None,
+               timestep: float = DEFAULT_TIMESTEP, params: FullCarParams | None = None,
+               action: str = "current", privileged: bool = False, road_seed: int | None = None,
+               reward_weights: dict[str, float] | None = None, scales: dict[str, float] | None = None,
+               environment_kwargs: dict[str, Any] | None = None) -> control.Environment:
+    """A 2 cm step (ramped over 5 cm) under both tracks, met by the fronts at a random time in
+    ``event_range`` [s] and by the rears L / u later (the engine's ``pitch-step``). See `Event`."""
+    return _event_task("pitch-step", time_limit, random, speed, event_range, road_spacing, timestep, params,
+                       action, privileged, road_seed, reward_weights, scales, environment_kwargs)
+
+
+__all__ = ["CORNERS", "MEASURED", "PRIVILEGED", "REWARD_TERMS", "Physics", "FullCarTask", "Ride", "Event",
+           "event_tracks", "ride", "roll_bump", "pitch_step"]
