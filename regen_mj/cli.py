@@ -59,6 +59,9 @@ def _add_vehicle(p: argparse.ArgumentParser) -> None:
     p.add_argument("--load", default=None,
                    help="generator load: open, matched (Ra = R0) or ohms (default: the --vehicle "
                         "file's load_resistance if it sets one, else matched)")
+    p.add_argument("--generator", metavar="FILE",
+                   help="generator file (`generator fem --out`, or its --json output): the design's "
+                        "FEM ke(x) and cogging tables replace the analytic ELEMRD generator")
 
 
 def _add_road(p: argparse.ArgumentParser, *, analytic: bool = False) -> None:
@@ -174,7 +177,12 @@ def build_parser() -> argparse.ArgumentParser:
 # -- helpers --------------------------------------------------------------------------------------
 def _vehicle(args: argparse.Namespace) -> VehicleParams:
     vehicle = load_vehicle(args.vehicle) if getattr(args, "vehicle", None) else VehicleParams()
-    return VehicleParams(car=vehicle.car, elemrd=_elemrd_for_load(args, vehicle, "matched"))
+    elemrd = _elemrd_for_load(args, vehicle, "matched")
+    if getattr(args, "generator", None):
+        from .generator.tables import load_generator
+
+        elemrd = dataclasses.replace(elemrd, generator=load_generator(args.generator))
+    return VehicleParams(car=vehicle.car, elemrd=elemrd)
 
 
 def _elemrd_for_load(args: argparse.Namespace, vehicle: VehicleParams, default: str):
@@ -263,6 +271,8 @@ def _describe_run(config, vehicle: VehicleParams) -> str:
         f"intensity), {config.speed:g} m/s, {config.duration:g} s at dt = {config.dt:g} s, seed "
         f"{config.seed}; RMS over t >= {config.warmup:g} s; generator load "
         f"{'open' if math.isinf(load) else f'{load:g} ohm'}"
+        + (f"; generator tables from {vehicle.elemrd.generator.source or 'the vehicle file'}"
+           if vehicle.elemrd.generator is not None else "")
     )
 
 
@@ -440,6 +450,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .full_car_cli import is_full_car
 
     if is_full_car(args):
+        if getattr(args, "generator", None):
+            raise ParameterError("--generator: accepted only with the quarter car (not --model full_car)")
         from .full_car_cli import cmd_run as cmd_run_full_car
 
         return cmd_run_full_car(args)

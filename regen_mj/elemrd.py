@@ -27,6 +27,11 @@ Assumptions where the paper gives no number (each is a parameter; docs/elemrd.md
   fix its two parameters exactly (`identify_back_emf`).
 * Cogging is a sinusoid of period tau_s (slot pitch) with the paper's peak, zero with a restoring
   slope at mid-stroke: the rest position of a cogging generator is a detent.
+
+With a generator design (``ElemrdParams.generator``, a `GeneratorTable` from the FEM), ke(x) and
+Fc(x) are its tables instead, interpolated linearly and held at the ends (docs/generator.md,
+"Generator in the suspension"). The table versions of the methods are bound once in ``__init__``,
+so the per-step path carries no branch.
 """
 
 from __future__ import annotations
@@ -112,11 +117,26 @@ class Elemrd:
         self.params = params or ElemrdParams()
         p = self.params
         self.yield_current, self.yield_force_table = identify_yield_force(p)
-        self.back_emf_peak, self.back_emf_half_period = identify_back_emf(p)
         self._circuit = p.load_resistance + p.coil_resistance  # may be inf (open circuit)
+        self.table = p.generator
+        if self.table is None:
+            self.back_emf_peak, self.back_emf_half_period = identify_back_emf(p)
+            self._emf_wavenumber = math.pi / self.back_emf_half_period
+            self._cog_wavenumber = 2.0 * math.pi / p.slot_pitch
+        else:
+            # Table law: bound here, once, over the class's analytic methods (no per-step branch).
+            # The bench EMF is not used (the table's ke replaces the fitted cosine).
+            self._table_x = np.array(self.table.positions, dtype=float)
+            self._table_ke = np.array(self.table.back_emf, dtype=float)
+            self._table_fc = np.array(self.table.cogging, dtype=float)
+            self._inv_circuit = 0.0 if math.isinf(self._circuit) else 1.0 / self._circuit
+            self.back_emf_peak = float(np.max(np.abs(self._table_ke)))
+            self.back_emf_half_period = math.nan  # no cosine
+            self.back_emf_coefficient = self._table_back_emf_coefficient
+            self.cogging_force = self._table_cogging_force
+            self.force = self._table_force
+            self.damping_parts = self._table_damping_parts
         self._em_gain = 0.0 if math.isinf(self._circuit) else self.back_emf_peak**2 / self._circuit
-        self._emf_wavenumber = math.pi / self.back_emf_half_period
-        self._cog_wavenumber = 2.0 * math.pi / p.slot_pitch
 
     # -- parts ---------------------------------------------------------------------------------
     def yield_force(self, current: np.ndarray | float) -> np.ndarray:
@@ -169,6 +189,37 @@ class Elemrd:
         force_mr = yield_force * np.tanh(v / p.sign_velocity)
         load_share = 0.0 if math.isinf(self._circuit) else p.load_resistance / self._circuit
         return force_mr, force_em, force_em * v * load_share  # i^2 Ra = Fe v Ra / (Ra + R0)
+
+    # -- table law (bound in __init__ when ElemrdParams.generator is set) ------------------------
+    def _table_back_emf_coefficient(self, x: np.ndarray | float) -> np.ndarray:
+        """ke(x) [V s/m] from the generator table (linear, end values held)."""
+        return np.interp(x, self._table_x, self._table_ke)
+
+    def _table_cogging_force(self, x: np.ndarray | float) -> np.ndarray:
+        """Fc(x) [N] from the generator table (linear, end values held)."""
+        return np.interp(x, self._table_x, self._table_fc)
+
+    def _table_force(self, x: np.ndarray, v: np.ndarray, yield_force: np.ndarray) -> np.ndarray:
+        """`force` with the table's ke(x) and Fc(x): C0 v + ke^2 / (Ra + R0) v + C1 tanh + Fc."""
+        p = self.params
+        ke = np.interp(x, self._table_x, self._table_ke)
+        damping = p.viscous_damping + self._inv_circuit * ke * ke
+        return (
+            damping * v
+            + yield_force * np.tanh(v / p.sign_velocity)
+            + np.interp(x, self._table_x, self._table_fc)
+        )
+
+    def _table_damping_parts(
+        self, x: np.ndarray, v: np.ndarray, yield_force: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`damping_parts` with the table's ke(x)."""
+        p = self.params
+        ke = np.interp(x, self._table_x, self._table_ke)
+        force_em = (self._inv_circuit * v) * (ke * ke)
+        force_mr = yield_force * np.tanh(v / p.sign_velocity)
+        load_share = 0.0 if math.isinf(self._circuit) else p.load_resistance / self._circuit
+        return force_mr, force_em, force_em * v * load_share
 
     def coil_power(self, current: np.ndarray) -> np.ndarray:
         """I^2 R_coil [W], MR excitation power."""

@@ -140,6 +140,50 @@ class BenchRecord:
 
 
 @dataclass(frozen=True)
+class GeneratorTable:
+    """A generator's ke(x) and cogging F_c(x) sampled over the stroke, in suspension coordinates.
+
+    ``positions`` are suspension deflections x = zs - zt from static equilibrium [m], strictly
+    increasing, with x = 0 inside; ``back_emf`` is ke(x) [V s/m] (e = ke v) and ``cogging`` is
+    F_c(x) [N] along the ELEMRD law's sign (body gets -F, wheel +F). Between samples the law
+    interpolates linearly; beyond the ends it holds the end values (a clamped ke, a constant
+    cogging force: still a function of x alone, so still conservative). `VehicleParams` requires
+    the table to cover the stroke to the bump stop, +-``QuarterCarParams.stroke_limit``.
+    `regen_mj.generator.tables` converts an FEM result (mover coordinates) into one.
+    """
+
+    positions: tuple[float, ...]  # x [m], strictly increasing
+    back_emf: tuple[float, ...]  # ke(x) [V s/m]
+    cogging: tuple[float, ...]  # F_c(x) [N]
+    source: str = ""  # where the table came from (file, design), for the record
+
+    def __post_init__(self) -> None:
+        n = len(self.positions)
+        if n < 2 or len(self.back_emf) != n or len(self.cogging) != n:
+            raise ParameterError(
+                "GeneratorTable.positions, back_emf and cogging: need equal lengths >= 2, got "
+                f"{len(self.positions)}, {len(self.back_emf)} and {len(self.cogging)}"
+            )
+        for name in ("positions", "back_emf", "cogging"):
+            values = getattr(self, name)
+            bad = [v for v in values if not (isinstance(v, (int, float)) and not isinstance(v, bool)
+                                             and math.isfinite(v))]
+            if bad:
+                raise ParameterError(
+                    f"GeneratorTable.{name} holds {bad[0]!r}: accepted are finite numbers")
+        steps = [b - a for a, b in zip(self.positions, self.positions[1:])]
+        if min(steps) <= 0:
+            i = steps.index(min(steps))
+            raise ParameterError(
+                f"GeneratorTable.positions must be strictly increasing; {self.positions[i]!r} is "
+                f"followed by {self.positions[i + 1]!r}")
+        if not self.positions[0] < 0 < self.positions[-1]:
+            raise ParameterError(
+                f"GeneratorTable.positions span {self.positions[0]!r} to {self.positions[-1]!r} m: "
+                "accepted is a range with the static equilibrium x = 0 strictly inside")
+
+
+@dataclass(frozen=True)
 class ElemrdParams:
     """ELEMRD: MR damper (Bingham) + tubular linear generator (paper Table 7, sections 3.5, 4.1)."""
 
@@ -153,8 +197,14 @@ class ElemrdParams:
     sign_velocity: float = 0.02  # width of the regularised sign: tanh(v / sign_velocity) [m/s]
     mr_time_constant: float = 0.0  # first-order lag of the MR force; 0 = instantaneous [s]
     bench: BenchRecord = field(default_factory=BenchRecord)
+    # ke(x) and F_c(x) tables from a generator design (`regen-mj run --generator FILE`); None:
+    # the analytic law fitted to the bench (cosine ke, sinusoidal cogging of cogging_force_peak).
+    generator: GeneratorTable | None = None
 
     def __post_init__(self) -> None:
+        if self.generator is not None and not isinstance(self.generator, GeneratorTable):
+            raise ParameterError(
+                f"ElemrdParams.generator = {self.generator!r}: accepted is a GeneratorTable or None")
         _check_positive(
             self, "coil_resistance", "excitation_coil_resistance", "max_current", "slot_pitch",
             "sign_velocity",
@@ -184,6 +234,16 @@ class VehicleParams:
     car: QuarterCarParams = field(default_factory=QuarterCarParams)
     elemrd: ElemrdParams = field(default_factory=ElemrdParams)
 
+    def __post_init__(self) -> None:
+        table = self.elemrd.generator
+        limit = self.car.stroke_limit
+        if table is not None and not (table.positions[0] <= -limit and table.positions[-1] >= limit):
+            origin = f" from {table.source!r}" if table.source else ""
+            raise ParameterError(
+                f"generator table{origin} spans x = {table.positions[0]:g} to {table.positions[-1]:g} m: "
+                f"accepted is a span covering the stroke to the bump stop, +-{limit:g} m "
+                "(QuarterCarParams.stroke_limit)")
+
 
 def _build(cls: type, table: Any, where: str) -> Any:
     if not isinstance(table, dict):
@@ -197,6 +257,8 @@ def _build(cls: type, table: Any, where: str) -> Any:
             )
         if key == "bench":
             kwargs[key] = _build(BenchRecord, value, f"{where}.bench")
+        elif key == "generator" and cls is ElemrdParams:
+            kwargs[key] = _build(GeneratorTable, value, f"{where}.generator")
         elif isinstance(value, list):
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
                 raise ParameterError(f"{where}.{key} = {value!r}: accepted is a list of numbers")

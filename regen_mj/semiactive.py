@@ -69,6 +69,31 @@ class SemiActiveLayer:
         self._emf_wavenumber2 = np.float64(2.0 * math.pi / self.elemrd.back_emf_half_period)
         self._cog_wavenumber = np.float64(2.0 * math.pi / p.slot_pitch)
         self._cogging_peak = np.float64(p.cogging_force_peak)
+        # With generator tables the inline analytic law does not apply: F0 + Fe + Fc is then the
+        # ELEMRD's own (table) force at C1 = 0. Chosen once here, no per-step branch.
+        self._mr_demand = self._analytic_mr_demand if p.generator is None else self._table_mr_demand
+
+    def _analytic_mr_demand(self, a: np.ndarray, t: np.ndarray, desired_force: np.ndarray,
+                            deflection: np.ndarray, velocity: np.ndarray) -> None:
+        """a = Fa_ideal = F - F0 - Fe - Fc [N] of the analytic law, in place (t is scratch)."""
+        # The ELEMRD law at C1 = 0 (`Elemrd.force`) with cos^2(k x) = (1 + cos(2 k x)) / 2 to save
+        # an operation.
+        np.multiply(deflection, self._emf_wavenumber2, out=t)
+        np.cos(t, out=t)
+        np.multiply(t, self._em_gain_half, out=t)
+        t += self._damping_mean
+        np.multiply(t, velocity, out=t)  # F0 + Fe
+        np.subtract(desired_force, t, out=a)
+        if self._cogging_peak:
+            np.multiply(deflection, self._cog_wavenumber, out=t)
+            np.sin(t, out=t)
+            t *= self._cogging_peak
+            a -= t
+
+    def _table_mr_demand(self, a: np.ndarray, t: np.ndarray, desired_force: np.ndarray,
+                         deflection: np.ndarray, velocity: np.ndarray) -> None:
+        """a = Fa_ideal [N] with the generator tables: F minus the table law at C1 = 0."""
+        np.subtract(desired_force, self.elemrd.force(deflection, velocity, 0.0), out=a)
 
     def passive_force(self, deflection: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """F0 + Fe + Fc [N]: the ELEMRD force at zero yield force; shapes broadcast."""
@@ -89,19 +114,7 @@ class SemiActiveLayer:
             buf = self._buffers[shape] = (np.empty(shape), np.empty(shape), np.empty(shape),
                                           np.empty(shape, dtype=bool))
         c1, a, t, ok = buf
-        # Fa_ideal = F - F0 - Fe - Fc: the ELEMRD law at C1 = 0 (`Elemrd.force`), in place, with
-        # cos^2(k x) = (1 + cos(2 k x)) / 2 to save an operation.
-        np.multiply(deflection, self._emf_wavenumber2, out=t)
-        np.cos(t, out=t)
-        np.multiply(t, self._em_gain_half, out=t)
-        t += self._damping_mean
-        np.multiply(t, velocity, out=t)  # F0 + Fe
-        np.subtract(desired_force, t, out=a)
-        if self._cogging_peak:
-            np.multiply(deflection, self._cog_wavenumber, out=t)
-            np.sin(t, out=t)
-            t *= self._cogging_peak
-            a -= t
+        self._mr_demand(a, t, desired_force, deflection, velocity)  # Fa_ideal = F - F0 - Fe - Fc
         np.multiply(velocity, self._inv_sign_velocity, out=t)
         np.tanh(t, out=t)  # the sense and pre-yield share of the MR force, as the engine applies it
         # Dissipative where Fa_ideal and tanh(v / v_eps) agree; there C1 = Fa_ideal / tanh > 0.

@@ -55,6 +55,9 @@ def add_parsers(sub) -> None:
                      help="turns per coil; default: calibrated to the bench EMF on the prototype")
     fem.add_argument("--json", action="store_true", help="print one JSON object")
     fem.add_argument("--plot", metavar="FILE", help="write ke(x), power and F_c(x) (PNG, SVG, PDF)")
+    fem.add_argument("--out", metavar="FILE", help="write a generator file (TOML: the design and its "
+                     "ke/cogging tables over +-60 mm, so extra positions beyond the stroke) for "
+                     "`regen-mj run --generator FILE`")
 
     study = gsub.add_parser("study", help="LHS + FEM + MLP surrogate + NSGA-II (paper section 3)")
     study.add_argument("--quick", action="store_true", help="test-suite size (12 samples, 5 positions, coarse mesh)")
@@ -85,10 +88,21 @@ def cmd_fem(args: argparse.Namespace) -> int:
 
     geometry = load_geometry(args.design) if args.design else initial_geometry()
     _check_plot(args.plot)
+    if args.out is not None:
+        if Path(args.out).suffix.lower() != ".toml":
+            raise ParameterError(f"--out {args.out!r}: accepted is a .toml file")
+        if not Path(args.out).resolve().parent.is_dir():
+            raise ParameterError(f"--out {args.out!r}: folder does not exist")
     mesh = _mesh(args.mesh)
     positions = stroke_positions(args.positions)
     start = time.perf_counter()
-    char = characterise(geometry, positions, mesh=mesh)
+    if args.out is None:
+        char = characterise(geometry, positions, mesh=mesh)
+    else:  # the file's tables run on beyond the stroke (room for the detent); metrics as without
+        from .tables import SUSPENSION_SPAN, extended_positions, restrict
+
+        wide = characterise(geometry, extended_positions(positions, SUSPENSION_SPAN), mesh=mesh)
+        char = restrict(wide, float(positions[-1]))
     calibration = None
     if args.turns is None:
         proto = char if geometry == prototype_geometry() else characterise(prototype_geometry(),
@@ -108,6 +122,18 @@ def cmd_fem(args: argparse.Namespace) -> int:
         "cogging": char.force.tolist(),
         "wall_seconds": wall,
     })
+    if args.out is not None:
+        from .tables import generator_file_text
+
+        text = generator_file_text(geometry, wide, turns, calibration=calibration, mesh=args.mesh,
+                                   samples=2 * round(SUSPENSION_SPAN / 0.5e-3) + 1,
+                                   metrics={k: v for k, v in result.items() if k in (
+                                       "ke_peak", "ke_rms", "ke_centre", "cogging_peak",
+                                       "power_noload", "iron_b_max")})
+        out = Path(args.out)
+        partial = out.with_name(out.name + ".partial")  # never leave half a file under the name
+        partial.write_text(text)
+        partial.replace(out)
     if args.plot:
         from .plots import plot_characteristic
 
