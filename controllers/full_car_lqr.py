@@ -23,11 +23,13 @@ from regen_mj.full_car import FullCarParams, build_full_car, corner_map, lineari
 from regen_mj.params import ParameterError, VehicleParams
 from regen_mj.semiactive import SemiActiveController, check_parameter
 
+from .lqr import paper_weights
+
 WARP_FORCE_WEIGHT = 1.0
 """Weight of the warp force pattern in R, relative to the quarter car's q1 / ms^2 (see
 full_car_lqr_gain)."""
 
-PAPER_WEIGHTS = {"q1": 3.157e6, "q2": 2.931e7, "q3": 1.118e11}
+PAPER_WEIGHTS = paper_weights()
 """The paper's quarter-car weights (section 5.2), applied per corner."""
 
 

@@ -438,6 +438,20 @@ def write_report(study: _Study, sweep, claim_list, ref, ref_file, bench, figures
     paper = _paper_numbers(ref)
     r, se = study.rows, study.stderr
     cfg = study.config
+    # The paper's numbers quoted in the prose, all from the reference file ("?" without it).
+    proto_force = proto_emf = paper_lqr_power = paper_lqr_sws = paper_q_ratios = "?"
+    passive_gap = "(unknown: no reference file) relative to"
+    if ref is not None:
+        damping, regen = ref["elemrd"]["bench_damping"], ref["elemrd"]["bench_regeneration"]
+        proto_force = " / ".join(f"{v:g}" for v in damping["peak_force"])
+        proto_emf = " / ".join(f"{v:g}" for v in regen["emf_rms"])
+        paper_lqr_power = f"{paper['lqr']['power_regen_rms']:g} W"
+        paper_lqr_sws = _pct(paper["lqr"]["sws_rms"], paper["passive"]["sws_rms"])
+        q = ref["lqr"]
+        paper_q_ratios = f"{q['q2'] / q['q1']:.3g} and {q['q3'] / q['q1']:.3g}"
+        gaps = [paper["passive"][k] / r["passive"][k] - 1 for k in ("sma_rms", "dtl_rms", "sws_rms")]
+        passive_gap = (f"{-100 * max(gaps):.0f}-{-100 * min(gaps):.0f} % *below*" if max(gaps) < 0 else
+                       f"{100 * min(gaps):+.0f} to {100 * max(gaps):+.0f} % from")
     lines = [
         "# The paper's section 5 study, regenerated",
         "",
@@ -506,14 +520,15 @@ def write_report(study: _Study, sweep, claim_list, ref, ref_file, bench, figures
     lines += ["", f"({len(sweep['seeds'])} road(s), seeds {sweep['seeds']}.)", "",
               "## Bench (Figs 11-13)", "",
               f"Peak damping force at 8.3 Hz, 10 mm (0 / 0.5 / 1 / 1.5 A): "
-              f"{' / '.join(f'{v:.0f}' for v in bench['peak_force'])} N (prototype 81 / 249 / 784 / 1415 N: "
+              f"{' / '.join(f'{v:.0f}' for v in bench['peak_force'])} N (prototype {proto_force} N: "
               "identified from these points, so equal by construction). Open-circuit EMF RMS at 5 Hz, 5 / 10 mm: "
-              f"{' / '.join(f'{v:.2f}' for v in bench['emf_rms'])} V (prototype 11.3 / 20.7 V, likewise).",
+              f"{' / '.join(f'{v:.2f}' for v in bench['emf_rms'])} V (prototype {proto_emf} V, likewise).",
               "", "## Why our numbers differ from the paper's", "",
               "- **Road intensity convention.** We drive an ISO 8608 class C road (one-sided PSD, "
               "Gd(n0) = 256e-6 m^3). The paper's printed filter taken literally gives twice that variance "
-              "(RMS x1.41); its passive row instead lies 5-7 % *below* the exact ISO values for this car "
-              "(docs/analysis.md), i.e. it ran at about 0.9x ISO intensity. Every RMS scales with the road "
+              f"(RMS x1.41); its passive row instead lies {passive_gap} our passive row (which matches the "
+              "exact ISO values within its error, docs/analysis.md), i.e. it ran at about 0.9x ISO intensity. "
+              "Every RMS scales with the road "
               "amplitude, so compare the *percentage changes vs passive* (last two columns) rather than "
               "absolute values; the powers scale with its square.",
               "- **Realisation length.** The paper reports one simulation of unstated length; over 10 s "
@@ -528,11 +543,11 @@ def write_report(study: _Study, sweep, claim_list, ref, ref_file, bench, figures
               "- **The regenerated power's definition.** Ours is the power into the load, i^2 Ra; the "
               "paper does not define its figure. At Ra = R0 the total electrical power i^2 (Ra + R0) is "
               "exactly twice ours, which would bring our RMS values to about the paper's (e.g. LQR with "
-              f"the paper's weights: 2 x {r['lqr']['power_regen_rms']:.1f} W against 49.8 W).",
+              f"the paper's weights: 2 x {r['lqr']['power_regen_rms']:.1f} W against {paper_lqr_power}).",
               "- **The paper's LQR weights on our model.** They were picked on the paper's model and road; "
               f"on ours they change the SWS RMS by {_pct(r['lqr']['sws_rms'], r['passive']['sws_rms'])} against "
-              f"passive (paper: -7.5 %). Our tuned LQR has q2/q1 = {_ratio(study, 'q2')} and q3/q1 = "
-              f"{_ratio(study, 'q3')} (the paper's: 9.28 and 3.54e4) and changes it by "
+              f"passive (paper: {paper_lqr_sws}). Our tuned LQR has q2/q1 = {_ratio(study, 'q2')} and q3/q1 = "
+              f"{_ratio(study, 'q3')} (the paper's: {paper_q_ratios}) and changes it by "
               f"{_pct(r['lqr_tuned']['sws_rms'], r['passive']['sws_rms'])}; the stroke constraint "
               "max|SWS| <= 40 mm shapes the tuned fronts (P's peak on its tuning road: "
               + ", ".join(f"{n} {1e3 * t['metadata'].get('tuned_sws_peak', float('nan')):.1f} mm"

@@ -76,7 +76,6 @@ def test_paper_gain(reference, capsys):
     with capsys.disabled():
         print(f"\nLQR gain, paper weights: K = {np.array2string(k[0], precision=5)} "
               f"(zs', zt', zs - zt, zt - zr); poles {np.array2string(poles, precision=4)}")
-    assert "gain" not in reference["lqr"]  # if the reference ever gains a printed K, compare it here
 
 
 @pytest.mark.slow

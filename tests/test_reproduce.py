@@ -37,7 +37,7 @@ def test_quick_writes_every_file(quick):
         assert (quick / name).stat().st_size > 0, name
 
 
-def test_table8_rows_and_keys(quick):
+def test_table8_rows_and_keys(quick, reference):
     """Catches a missing row or metric key, a psi inconsistent with its own passive row, and
     non-finite numbers where the physics gives finite ones."""
     table = json.loads((quick / "table8.json").read_text())
@@ -50,7 +50,7 @@ def test_table8_rows_and_keys(quick):
                + 0.35 * (passive["dtl_rms"] - values["dtl_rms"]) / passive["dtl_rms"])
         assert values["psi"] == pytest.approx(psi, rel=1e-12, abs=1e-15), row
     assert passive["psi"] == 0.0 and passive["power_regen_rms"] == 0.0
-    assert table["rows"]["lqr"]["controller"]["q1"] == 3.157e6  # the paper's weights
+    assert table["rows"]["lqr"]["controller"]["q1"] == reference["lqr"]["q1"]  # the paper's weights
     assert len(table["claims"]) >= 4 and all(isinstance(c["holds"], bool) for c in table["claims"])
     assert table["config"]["road"]["road_class"] == "C" and table["config"]["speed"] == 20.0
 
@@ -80,3 +80,6 @@ def test_reference_missing_still_reports_ours(tmp_path, monkeypatch):
     text = result["report"].read_text()
     assert "reference file not found" in text
     assert json.loads(result["table"].read_text())["paper"] == {}
+    why = text[text.index("## Why our numbers differ"):]
+    for quoted in ("49.8", "9.28", "81 / 249", "11.3 / 20.7", "-7.5 %"):  # nothing quoted from memory
+        assert quoted not in why, quoted
