@@ -78,8 +78,8 @@ def _add_road(p: argparse.ArgumentParser, *, analytic: bool = False) -> None:
 def _add_run(p: argparse.ArgumentParser) -> None:
     _add_road(p)
     _add_vehicle(p)
-    p.add_argument("--damping", type=_nonnegative, default=1500.0,
-                   help="passive reference damper [N s/m] (default 1500)")
+    p.add_argument("--damping", type=_nonnegative, default=None,
+                   help="passive reference damper [N s/m] (default: the vehicle's passive_damping, 1500)")
     p.add_argument("--duration", type=_positive, default=60.0, help="simulated time [s] (default 60)")
     p.add_argument("--dt", type=_positive, default=5e-4, help="physics timestep [s] (default 0.0005)")
     p.add_argument("--seed", type=_seed, default=0, help="road seed (default 0)")
@@ -124,7 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="one rollout on an ISO 8608 road; prints the metrics")
     run.add_argument("--controller", default=None,
                      help=f"{', '.join(_controller_names())} (default: the --weights file's, else passive)")
-    run.add_argument("--current", type=_nonnegative, default=0.0, help="ELEMRD coil current [A]")
+    run.add_argument("--current", type=_nonnegative, default=None,
+                     help="constant-current: ELEMRD coil current [A] (default 0)")
     _add_controller_options(run)
     _add_run(run)
     _add_outputs(run)
@@ -153,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     analytic = sub.add_parser("analytic", help="exact stationary RMS of the linear passive car (Lyapunov)")
     _add_road(analytic, analytic=True)
-    analytic.add_argument("--damping", type=_nonnegative, default=1500.0, help="[N s/m] (default 1500)")
+    analytic.add_argument("--damping", type=_nonnegative, default=None,
+                          help="[N s/m] (default: the vehicle's passive_damping, 1500)")
     analytic.add_argument("--vehicle", metavar="FILE", help="TOML with [car] overrides")
     analytic.add_argument("--modes", action="store_true", help="also print the natural frequencies")
     analytic.add_argument("--json", action="store_true")
@@ -223,9 +225,9 @@ def _run_config(args: argparse.Namespace, vehicle: VehicleParams):
     return config
 
 
-def _check_current(current: float, vehicle: VehicleParams) -> None:
+def _check_current(current: float | None, vehicle: VehicleParams) -> None:
     limit = vehicle.elemrd.max_current
-    if not (0 <= current <= limit):
+    if current is not None and not (0 <= current <= limit):
         raise ParameterError(f"current = {current!r} A: accepted range is 0 to {limit} A (the MR limit)")
 
 
@@ -276,6 +278,12 @@ def _describe_run(config, vehicle: VehicleParams) -> str:
     )
 
 
+def damping_of(args: argparse.Namespace, vehicle: VehicleParams) -> float:
+    """--damping [N s/m] if given, else the vehicle's reference passive damping."""
+    damping = getattr(args, "damping", None)
+    return vehicle.car.passive_damping if damping is None else damping
+
+
 def _controller(args: argparse.Namespace, vehicle: VehicleParams):
     """The controller `run` asks for: --controller, its --weights file, then per-law options."""
     import inspect
@@ -305,10 +313,12 @@ def _controller(args: argparse.Namespace, vehicle: VehicleParams):
     accepted = {k for k, p in inspect.signature(factory).parameters.items()
                 if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
     if name == "passive":
-        params.setdefault("damping", args.damping)
+        params.setdefault("damping", damping_of(args, vehicle))
     elif name == "constant-current":
-        params.setdefault("current", args.current)
+        params.setdefault("current", args.current if args.current is not None else 0.0)
         params.setdefault("max_current", vehicle.elemrd.max_current)
+    elif args.current is not None:
+        raise ParameterError(f"--current applies to --controller constant-current, not {name!r}")
     if "vehicle" in accepted:
         params["vehicle"] = vehicle
     unknown = sorted(set(params) - accepted)
@@ -337,9 +347,13 @@ def _add_replay_parsers(sub) -> None:
     view = sub.add_parser("view", help="run, then serve the meshcat replay on 127.0.0.1 (Ctrl-C ends it)")
     view.add_argument("--controller", default=None,
                       help=f"{', '.join(_controller_names())} (default: the --weights file's, else passive)")
-    view.add_argument("--current", type=_nonnegative, default=0.0, help="ELEMRD coil current [A]")
+    view.add_argument("--current", type=_nonnegative, default=None,
+                      help="constant-current: ELEMRD coil current [A] (default 0)")
     _add_controller_options(view)
     _add_run(view)
+    from .full_car_cli import add_run_options
+
+    add_run_options(view)
 
 
 def _run_with_outputs(args: argparse.Namespace, controller, config, vehicle: VehicleParams, *, runner=None):
@@ -426,19 +440,29 @@ def cmd_view(args: argparse.Namespace) -> int:
     from .rollout import run
     from .viz.viewer import Replay, serve
 
-    vehicle = _vehicle(args)
-    config = _run_config(args, vehicle)
-    _check_current(args.current, vehicle)
-    controller = _controller(args, vehicle)
+    from .full_car_cli import is_full_car, prepare_run, refuse_full_car_options
+
     replay = Replay()
-    result = run(controller, config, vehicle, record=False, sink=replay)
+    if is_full_car(args):
+        args, _, config, controller, runner = prepare_run(args)
+        result = runner(replay)
+        header = (f"full car, {args.scenario} road, {config.speed:g} m/s, {config.duration:g} s; "
+                  f"controller {controller.describe()['controller']}")
+    else:
+        refuse_full_car_options(args)
+        vehicle = _vehicle(args)
+        config = _run_config(args, vehicle)
+        _check_current(args.current, vehicle)
+        controller = _controller(args, vehicle)
+        result = run(controller, config, vehicle, record=False, sink=replay)
+        header = _describe_run(config, vehicle) + "\n" + _table([(controller.describe()["controller"],
+                                                                  result.summary())])
     summary = result.summary()
     with serve(replay.commands()) as server:
         if args.json:
             print(_dumps({"url": server.web_url, **summary}), flush=True)
         else:
-            print(_describe_run(config, vehicle))
-            print(_table([(controller.describe()["controller"], summary)]))
+            print(header)
             print(f"meshcat replay: {server.web_url}  (served on 127.0.0.1 only; Ctrl-C ends it)", flush=True)
         while server.process.poll() is None:
             time.sleep(0.2)
@@ -450,12 +474,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .full_car_cli import is_full_car
 
     if is_full_car(args):
-        if getattr(args, "generator", None):
-            raise ParameterError("--generator: accepted only with the quarter car (not --model full_car)")
         from .full_car_cli import cmd_run as cmd_run_full_car
 
         return cmd_run_full_car(args)
+    from .full_car_cli import refuse_full_car_options
     from .rollout import run
+
+    refuse_full_car_options(args)
 
     vehicle = _vehicle(args)
     config = _run_config(args, vehicle)
@@ -484,15 +509,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
     config = _run_config(args, vehicle)
     for current in args.currents:
         _check_current(current, vehicle)
-    passive = run(make_controller("passive", damping=args.damping), config, vehicle, record=False)
+    damping = damping_of(args, vehicle)
+    passive = run(make_controller("passive", damping=damping), config, vehicle, record=False)
     elemrd = run_batch(
         make_controller("constant-current", current=np.array(args.currents),
                         max_current=vehicle.elemrd.max_current),
         config, vehicle, seeds=[config.seed] * len(args.currents),
     )
-    columns = [(f"passive {args.damping:g}", passive.summary())]
+    columns = [(f"passive {damping:g}", passive.summary())]
     try:
-        exact = analytic_report(vehicle.car, args.damping, config.road, config.speed)
+        exact = analytic_report(vehicle.car, damping, config.road, config.speed)
         columns.insert(0, ("exact passive", {k: exact[k] for k in ("sma_rms", "dtl_rms", "sws_rms",
                                                                    "power_dissipated_mean")}))
     except ParameterError:
@@ -551,7 +577,8 @@ def cmd_analytic(args: argparse.Namespace) -> int:
     from .analysis import analytic_report
 
     vehicle = load_vehicle(args.vehicle) if args.vehicle else VehicleParams()
-    report = analytic_report(vehicle.car, args.damping, _road_spec(args), args.speed, modes=args.modes)
+    report = analytic_report(vehicle.car, damping_of(args, vehicle), _road_spec(args), args.speed,
+                             modes=args.modes)
     if args.json:
         print(_dumps(report))
     else:

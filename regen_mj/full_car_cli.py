@@ -27,16 +27,23 @@ def add_model_option(p: argparse.ArgumentParser) -> None:
 def add_run_options(p: argparse.ArgumentParser) -> None:
     """``run`` options of the full car (ignored by the quarter car)."""
     add_model_option(p)
-    p.add_argument("--track-coherence", default="iso", choices=("iso", "none", "full"),
+    p.add_argument("--track-coherence", default=None, choices=("iso", "none", "full"),
                    help="full_car: left/right road coherence (iso: Loehe-Zehelein; none: independent; "
                         "full: identical tracks) (default iso)")
-    p.add_argument("--scenario", default="iso", choices=("iso", "roll-bump", "pitch-step"),
+    p.add_argument("--scenario", default=None, choices=("iso", "roll-bump", "pitch-step"),
                    help="full_car: random ISO road, a bump under the left track, or a step under both "
                         "tracks (default iso)")
 
 
 def is_full_car(args: argparse.Namespace) -> bool:
     return getattr(args, "model", "quarter_car") == "full_car"
+
+
+def refuse_full_car_options(args: argparse.Namespace) -> None:
+    """The quarter car has one track and the ISO road only: say so rather than ignore the option."""
+    for flag in ("track_coherence", "scenario"):
+        if getattr(args, flag, None) is not None:
+            raise ParameterError(f"--{flag.replace('_', '-')}: accepted with --model full_car only")
 
 
 def _file_sets(path: str | None, table_path: tuple[str, ...], key: str) -> bool:
@@ -50,7 +57,7 @@ def _file_sets(path: str | None, table_path: tuple[str, ...], key: str) -> bool:
 
 def full_car_params(args: argparse.Namespace):
     """FullCarParams from --vehicle (if any), with --load and --damping applied like the quarter car's:
-    a value the file sets wins over the command line's default."""
+    an option given on the command line wins over the file, the file over the defaults."""
     from .full_car import FullCarParams, load_full_car
     from .params import elemrd_params_for_load
 
@@ -61,11 +68,10 @@ def full_car_params(args: argparse.Namespace):
     elif not _file_sets(args.vehicle, ("elemrd",), "load_resistance"):
         params = dataclasses.replace(params, elemrd=elemrd_params_for_load("matched", params.elemrd))
     damping = getattr(args, "damping", None)
-    if damping is not None:
+    if damping is not None:  # given on the command line: it wins over the file, on both axles
         for axle in ("front", "rear"):
-            if not _file_sets(args.vehicle, ("corner", axle), "passive_damping"):
-                corner = dataclasses.replace(getattr(params, axle), passive_damping=float(damping))
-                params = dataclasses.replace(params, **{axle: corner})
+            corner = dataclasses.replace(getattr(params, axle), passive_damping=float(damping))
+            params = dataclasses.replace(params, **{axle: corner})
     return params
 
 
@@ -79,6 +85,8 @@ def _controller(args: argparse.Namespace, params):
 
         unsupported = [flag for flag, (dest, _, _) in cli.CONTROLLER_OPTIONS.items()
                        if dest not in ("q1", "q2", "q3") and getattr(args, dest, None) is not None]
+        if getattr(args, "current", None) is not None:
+            unsupported.append("--current")
         if unsupported or getattr(args, "weights", None):
             raise ParameterError(f"controller 'full-car-lqr' takes --q1, --q2, --q3 and --active; got "
                                  f"{', '.join(unsupported + (['--weights'] if args.weights else []))}")
@@ -92,27 +100,43 @@ def _controller(args: argparse.Namespace, params):
     return AxleControllers(*parts)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    """``regen-mj run --model full_car``."""
+def prepare_run(args: argparse.Namespace):
+    """(args with the full car's defaults filled, params, config, controller, runner(sink)) for
+    ``run`` and ``view --model full_car``; everything checked before anything runs."""
     from . import cli
-    from .full_car import CORNERS, check_timestep
+    from .full_car import check_timestep
     from .full_car_rollout import run_full_car
     from .rollout import RunConfig
 
+    if getattr(args, "generator", None):
+        raise ParameterError("--generator: accepted only with the quarter car (not --model full_car)")
     params = full_car_params(args)
+    args = argparse.Namespace(**{**vars(args), "track_coherence": args.track_coherence or "iso",
+                                 "scenario": args.scenario or "iso"})
     config = RunConfig(speed=args.speed, duration=args.duration, dt=args.dt, warmup=args.warmup,
                        seed=args.seed, road=cli._road_spec(args))
     check_timestep(config.dt, params)
     limit = params.elemrd.max_current
-    if not (0 <= args.current <= limit):
+    if args.current is not None and not (0 <= args.current <= limit):
         raise ParameterError(f"current = {args.current!r} A: accepted range is 0 to {limit} A (the MR limit)")
     controller = _controller(args, params)
+
+    def runner(sink):
+        return run_full_car(controller, config, params, coherence=args.track_coherence,
+                            scenario=args.scenario, record=False, sink=sink)
+
+    return args, params, config, controller, runner
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``regen-mj run --model full_car``."""
+    from . import cli
+    from .full_car import CORNERS
+
+    args, params, config, controller, runner = prepare_run(args)
     # --html / --mcap: the quarter car's sinks (the scene comes from the compiled model, the
     # MCAP signals are the engine's <signal>_<corner> names); docs/viewer.md, docs/logging.md.
-    result = cli._run_with_outputs(
-        args, controller, config, params,
-        runner=lambda sink: run_full_car(controller, config, params, coherence=args.track_coherence,
-                                         scenario=args.scenario, record=False, sink=sink))
+    result = cli._run_with_outputs(args, controller, config, params, runner=runner)
     summary = result.summary()
     summary.update(model="full_car", track_coherence=args.track_coherence, scenario=args.scenario,
                    vehicle=dataclasses.asdict(params))
