@@ -319,6 +319,13 @@ BAD_INPUT = {
     "rig-load": ([*RIG, "--current", "1", "--load", "bogus"], "bogus", "accepted are open, matched"),
     "bench-nsim": (["bench", "--nsim", "0"], "nsim", "accepted ranges"),
     "subcommand": (["frobnicate"], "frobnicate", "choose from"),
+    # options that do not apply are refused, not ignored
+    "current-not-constant": (["run", *SHORT, "--controller", "lqr", "--current", "1"], "--current",
+                             "applies to --controller constant-current"),
+    "scenario-quarter-car": (["run", *SHORT, "--scenario", "roll-bump"], "--scenario",
+                             "accepted with --model full_car only"),
+    "coherence-quarter-car": (["run", *SHORT, "--track-coherence", "none"], "--track-coherence",
+                              "accepted with --model full_car only"),
     # rig with --plot: bad input must leave no plot behind
     "plot-current": ([*RIG, "--current", "2", *PLOT], "2", "accepted range is 0 to 1.5 A"),
     "plot-current-among-several": ([*RIG, "--current", "0", "1", "2", *PLOT], "2",
@@ -387,3 +394,13 @@ def test_malformed_vehicle_file_edge_cases(tmp_path, capsys, content):
     assert main(["run", *SHORT, "--vehicle", str(path)]) == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "vehicle.toml" in err
+
+
+def test_passive_damping_comes_from_the_vehicle_file_unless_given(capsys, tmp_path):
+    """Catches --damping's default overriding the vehicle file's passive_damping (the passive
+    reference of run/compare must be the car's own unless the command line says otherwise)."""
+    path = tmp_path / "car.toml"
+    path.write_text("[car]\npassive_damping = 3000\n")
+    for extra, expected in (([], 3000.0), (["--damping", "1000"], 1000.0)):
+        assert main(["run", *SHORT, "--vehicle", str(path), *extra, "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["controller"]["damping"] == expected
