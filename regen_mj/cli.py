@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from .params import ParameterError, VehicleParams, load_vehicle
+from .serialize import jsonable
 
 
 class _Parser(argparse.ArgumentParser):
@@ -602,21 +603,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _jsonable(value: Any) -> Any:
-    """Plain JSON types; infinities (an open circuit) become the string "inf"."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if hasattr(value, "tolist"):
-        return _jsonable(value.tolist())
-    if isinstance(value, float) and math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return value
-
-
 def _dumps(value: Any) -> str:
-    return json.dumps(_jsonable(value), allow_nan=False)
+    return json.dumps(jsonable(value), allow_nan=False)
 
 
 # -- tune and reproduce (regen_mj/tune.py, regen_mj/reproduce.py) ---------------------------------

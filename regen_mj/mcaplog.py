@@ -280,7 +280,7 @@ class McapRecorder:
         """Write the metrics and configuration of ``result`` as metadata, close, rename into place."""
         if self._writer is None:
             raise ParameterError("McapRecorder has recorded nothing (was it passed as sink= to run?)")
-        from .cli import _jsonable
+        from .serialize import jsonable as _jsonable
 
         if result is not None:
             summary = result.summary(self.sim)

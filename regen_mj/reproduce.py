@@ -31,6 +31,7 @@ from .metrics import METRIC_KEYS, psi as psi_score, welch_psd
 from .params import ParameterError, VehicleParams, elemrd_params_for_load
 from .road import RoadSpec
 from .rollout import RunConfig, run_batch
+from .serialize import jsonable
 
 ROWS = ("passive", "lqr", "lqr_tuned", "pid", "skyhook")
 LABELS = {"passive": "passive 1500 N s/m", "lqr": "LQR, paper weights", "lqr_tuned": "LQR, our tuned weights",
@@ -607,24 +608,8 @@ def reproduce(out: str | Path, *, quick: bool = False, retune: bool = False, see
                    for k, v in study.tuning.items()},
     }
     table_path = out / "table8.json"
-    table_path.write_text(json.dumps(_clean(table), indent=2, allow_nan=False) + "\n")
+    table_path.write_text(json.dumps(jsonable(table, nan_to_none=True), indent=2, allow_nan=False) + "\n")
     wall = time.perf_counter() - t0
     report = write_report(study, sweep, claim_list, ref, ref_file, bench, figures, wall)
     files = [*study.files, *figures, table_path, report]
     return {"report": report, "table": table_path, "files": files, "wall_seconds": wall}
-
-
-def _clean(value: Any) -> Any:
-    """JSON-safe: NaN (a one-seed standard error, the paper's passive psi) -> None, inf -> "inf"."""
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if hasattr(value, "tolist"):
-        return _clean(value.tolist())
-    if isinstance(value, float):
-        if math.isnan(value):
-            return None
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-    return value

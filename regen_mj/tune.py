@@ -38,6 +38,7 @@ from .control import Controller, make_controller
 from .metrics import psi as psi_score
 from .params import GRAVITY, ParameterError, VehicleParams
 from .rollout import RunConfig, run_batch
+from .serialize import jsonable
 
 OBJECTIVES = ("sma_rms", "dtl_rms")  # minimised [m/s^2], [N]
 CONSTRAINTS = ("sma_rms", "dtl_rms", "sws_peak")  # each <= its bound (see `limits`)
@@ -318,7 +319,7 @@ class TuneResult:
         paths = [self.write_pareto(out / "pareto.csv"), self.write_evaluations(out / "evaluations.csv"),
                  self.write_weights(out / "weights.toml", metadata)]
         summary = out / "tune.json"
-        summary.write_text(json.dumps(_jsonable(self.describe()), indent=2, allow_nan=False) + "\n")
+        summary.write_text(json.dumps(jsonable(self.describe()), indent=2, allow_nan=False) + "\n")
         paths.append(summary)
         if plot:
             paths.append(plot_front(self, out / "pareto.png"))
@@ -379,18 +380,6 @@ def write_weights_file(path: Path, controller: str, params: Mapping[str, float],
     from controllers.weights import write_weights
 
     write_weights(path, controller, dict(params), metadata=dict(metadata))
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if hasattr(value, "tolist"):
-        return _jsonable(value.tolist())
-    if isinstance(value, float) and math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return value
 
 
 # -- the optimiser --------------------------------------------------------------------------------
