@@ -38,7 +38,7 @@ from ..road import RoadSpec
 from ..road_tracks import TwoTrackRoad
 from ..rollout import RunConfig
 from ..strut import OUTPUTS, StrutDrive
-from .quarter_car import DEFAULT_TIMESTEP, PRIVILEGED_PREFIX, ROAD_SEED_HIGH, _environment, _episode_config
+from .quarter_car import DEFAULT_TIMESTEP, SuspensionTask, _environment, _episode_config
 from .registry import TaggedTasks
 
 RIDE_TIME_LIMIT = 10.0  # [s]
@@ -423,7 +423,7 @@ class Physics(dm_mujoco.Physics):
         return self._drive.current.copy()
 
 
-class FullCarTask(control.Task):
+class FullCarTask(SuspensionTask):
     """Common part of the full-car tasks: four commands, observations, reward.
 
     Reward per control step, in [0, 1], the weighted sum of four terms, each averaged over the
@@ -441,61 +441,22 @@ class FullCarTask(control.Task):
     body_position (per corner) and body_pose.
     """
 
-    def __init__(self, *, random: Any = None, privileged: bool = False, road_seed: int | None = None,
-                 reward_weights: dict[str, float] | None = None, scales: dict[str, float]):
-        if not isinstance(random, np.random.RandomState):
-            random = np.random.RandomState(random)
-        self._random = random
-        self.privileged = bool(privileged)
-        if road_seed is not None and not (isinstance(road_seed, (int, np.integer))
-                                          and not isinstance(road_seed, bool) and road_seed >= 0):
-            raise ParameterError(f"road_seed = {road_seed!r}: accepted is None or an integer >= 0")
-        self._fixed_road_seed = None if road_seed is None else int(road_seed)
-        self.road_seed: int | None = None
-        self.reward_weights = _check_weights(reward_weights)
-        for name in ("comfort_scale", "pitch_scale", "roll_scale", "holding_scale", "power_scale"):
-            value = scales.get(name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0")
-        unknown = sorted(set(scales) - {"comfort_scale", "pitch_scale", "roll_scale", "holding_scale",
-                                        "power_scale"})
-        if unknown:
-            raise ParameterError(f"scales {', '.join(unknown)}: accepted are comfort_scale, pitch_scale, "
-                                 "roll_scale, holding_scale, power_scale")
-        self.scales = dict(scales)
+    measured_keys = MEASURED
+    privileged_keys = PRIVILEGED
+    reward_term_names = REWARD_TERMS
+    default_reward_weights = DEFAULT_REWARD_WEIGHTS
+    scale_names = ("comfort_scale", "pitch_scale", "roll_scale", "holding_scale", "power_scale")
 
-    @property
-    def random(self) -> np.random.RandomState:
-        return self._random
+    def __init__(self, *, scales: dict[str, float], **kwargs: Any):
+        missing = [name for name in self.scale_names if name not in scales]
+        unknown = sorted(set(scales) - set(self.scale_names))
+        if missing or unknown:
+            raise ParameterError(f"scales {', '.join(missing + unknown)}: accepted (and required) are "
+                                 f"{', '.join(self.scale_names)}")
+        super().__init__(scales=scales, **kwargs)
 
     def make_road(self, seed: int) -> TwoTrackRoad:  # pragma: no cover - abstract
         raise NotImplementedError
-
-    def initialize_episode(self, physics: Physics) -> None:
-        if self._fixed_road_seed is not None:
-            self.road_seed = self._fixed_road_seed
-        else:
-            self.road_seed = int(self._random.randint(0, ROAD_SEED_HIGH))
-        physics.start_episode(self.make_road(self.road_seed))
-
-    def before_step(self, action: Any, physics: Physics) -> None:
-        physics.set_command(action)
-
-    def action_spec(self, physics: Physics) -> specs.BoundedArray:
-        return physics.action_spec()
-
-    def observation_keys(self) -> tuple[str, ...]:
-        privileged = tuple(PRIVILEGED_PREFIX + k for k in PRIVILEGED) if self.privileged else ()
-        return MEASURED + privileged
-
-    def get_observation(self, physics: Physics) -> collections.OrderedDict:
-        obs = collections.OrderedDict()
-        for key in MEASURED:
-            obs[key] = getattr(physics, key)()
-        if self.privileged:
-            for key in PRIVILEGED:
-                obs[PRIVILEGED_PREFIX + key] = getattr(physics, key)()
-        return obs
 
     def reward_terms(self, physics: Physics) -> collections.OrderedDict:
         """Each reward term in [0, 1] over the last control step (zeros before the first step)."""
@@ -515,29 +476,6 @@ class FullCarTask(control.Task):
             ("road_holding", float(np.exp(-0.5 * f * f).sum()) / (4 * n)),
             ("energy", float(np.minimum(np.maximum(power, 0.0), 1.0).sum()) / n),
         ))
-
-    def get_reward(self, physics: Physics) -> float:
-        terms = self.reward_terms(physics)
-        return float(sum(self.reward_weights[k] * terms[k] for k in REWARD_TERMS))
-
-    def get_termination(self, physics: Physics) -> None:
-        return None  # episodes end at the time limit
-
-
-def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
-    if weights is None:
-        return dict(DEFAULT_REWARD_WEIGHTS)
-    if not isinstance(weights, dict) or set(weights) != set(REWARD_TERMS):
-        raise ParameterError(f"reward_weights = {weights!r}: accepted is a dict with keys {', '.join(REWARD_TERMS)}")
-    out = {}
-    for key in REWARD_TERMS:
-        value = weights[key]
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-            raise ParameterError(f"reward_weights[{key!r}] = {value!r}: accepted range is >= 0")
-        out[key] = float(value)
-    if not math.isclose(sum(out.values()), 1.0, rel_tol=0, abs_tol=1e-9):
-        raise ParameterError(f"reward_weights sum to {sum(out.values())!r}: accepted is a sum of 1 (reward in [0, 1])")
-    return out
 
 
 def _attitude_scales(params: FullCarParams, comfort: float) -> dict[str, float]:

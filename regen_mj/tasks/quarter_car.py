@@ -403,6 +403,12 @@ class SuspensionTask(control.Task):
         Weights of "comfort", "road_holding", "energy" (>= 0, summing to 1).
     """
 
+    # What a domain's task observes and rewards; the full car's task overrides these.
+    measured_keys: tuple[str, ...] = MEASURED
+    privileged_keys: tuple[str, ...] = PRIVILEGED
+    reward_term_names: tuple[str, ...] = REWARD_TERMS
+    default_reward_weights: dict[str, float] = DEFAULT_REWARD_WEIGHTS
+
     def __init__(self, *, random: Any = None, privileged: bool = False, road_seed: int | None = None,
                  reward_weights: dict[str, float] | None = None,
                  scales: dict[str, float]):
@@ -415,7 +421,8 @@ class SuspensionTask(control.Task):
             raise ParameterError(f"road_seed = {road_seed!r}: accepted is None or an integer >= 0")
         self._fixed_road_seed = None if road_seed is None else int(road_seed)
         self.road_seed: int | None = None  # the seed of the current episode's road
-        self.reward_weights = _check_weights(reward_weights)
+        self.reward_weights = check_reward_weights(reward_weights, self.reward_term_names,
+                                                   self.default_reward_weights)
         for name, value in scales.items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0")
@@ -449,15 +456,15 @@ class SuspensionTask(control.Task):
 
     def observation_keys(self) -> tuple[str, ...]:
         """Keys of the observation dict, in order: measured, then privileged ones if enabled."""
-        privileged = tuple(PRIVILEGED_PREFIX + k for k in PRIVILEGED) if self.privileged else ()
-        return MEASURED + privileged
+        privileged = tuple(PRIVILEGED_PREFIX + k for k in self.privileged_keys) if self.privileged else ()
+        return self.measured_keys + privileged
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
         obs = collections.OrderedDict()
-        for key in MEASURED:
+        for key in self.measured_keys:
             obs[key] = getattr(physics, key)()
         if self.privileged:
-            for key in PRIVILEGED:
+            for key in self.privileged_keys:
                 obs[PRIVILEGED_PREFIX + key] = getattr(physics, key)()
         return obs
 
@@ -480,20 +487,22 @@ class SuspensionTask(control.Task):
 
     def get_reward(self, physics: Physics) -> float:
         terms = self.reward_terms(physics)
-        return float(sum(self.reward_weights[k] * terms[k] for k in REWARD_TERMS))
+        return float(sum(self.reward_weights[k] * terms[k] for k in self.reward_term_names))
 
     def get_termination(self, physics: Physics) -> None:
         return None  # episodes end at the time limit
 
 
-def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
+def check_reward_weights(weights: dict[str, float] | None, terms: tuple[str, ...],
+                         defaults: dict[str, float]) -> dict[str, float]:
+    """Reward weights: one >= 0 for each of ``terms``, summing to 1; ``defaults`` if None."""
     if weights is None:
-        return dict(DEFAULT_REWARD_WEIGHTS)
-    if not isinstance(weights, dict) or set(weights) != set(REWARD_TERMS):
+        return dict(defaults)
+    if not isinstance(weights, dict) or set(weights) != set(terms):
         raise ParameterError(
-            f"reward_weights = {weights!r}: accepted is a dict with keys {', '.join(REWARD_TERMS)}")
+            f"reward_weights = {weights!r}: accepted is a dict with keys {', '.join(terms)}")
     out = {}
-    for key in REWARD_TERMS:
+    for key in terms:
         value = weights[key]
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
             raise ParameterError(f"reward_weights[{key!r}] = {value!r}: accepted range is >= 0")
