@@ -22,7 +22,7 @@ import numpy as np
 from .control import Controller
 from .model import build_quarter_car
 from .params import VehicleParams
-from .rollout import RunConfig, _BatchStepper, _simulate, make_road
+from .rollout import RunConfig, BatchStepper, _simulate, make_road
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ def run_bench(
     road_index = np.zeros(nsim, dtype=np.int64)
 
     # Open-loop inputs: a recorded closed-loop trajectory's forces, the road, the carrier x.
-    reference = _simulate(qcm, _BatchStepper(qcm, 1, 1), controller, config, [road], road_index[:1],
+    reference = _simulate(qcm, BatchStepper(qcm, 1, 1), controller, config, [road], road_index[:1],
                           [0], True, False)
     spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
     control = np.zeros((nsim, nsteps, mujoco.mj_stateSize(model, spec)))
@@ -83,7 +83,7 @@ def run_bench(
     batch_times, rollout_times, bare_times = [], [], []
     with mujoco.rollout.Rollout(nthread=nthread) as roller:
         for _ in range(repeats):
-            stepper = _BatchStepper(qcm, nsim, nthread)
+            stepper = BatchStepper(qcm, nsim, nthread)
             t0 = time.perf_counter()
             _simulate(qcm, stepper, controller, config, [road], road_index, [0] * nsim, False, False)
             batch_times.append(time.perf_counter() - t0)
@@ -93,7 +93,7 @@ def run_bench(
                            state=state_out, sensordata=sensor_out)
             rollout_times.append(time.perf_counter() - t0)
 
-            stepper = _BatchStepper(qcm, nsim, nthread)
+            stepper = BatchStepper(qcm, nsim, nthread)
             step = stepper.batch.step
             t0 = time.perf_counter()
             for _ in range(nsteps):

@@ -20,8 +20,6 @@ import math
 import sys
 from typing import Any, Callable, Sequence
 
-import mujoco
-import mujoco.batch
 import numpy as np
 
 from .control import Controller, Observation
@@ -30,8 +28,8 @@ from .metrics import MetricAccumulator, _per_sim_sum
 from .params import ParameterError, VehicleParams
 from .road import RoadProfile
 from .road_tracks import TwoTrackRoad, generate_tracks
-from .rollout import (BLOCK_STEPS, PROGRESS_MIN_STEPS, ROAD_MARGIN, Block, Rollout, RunConfig,
-                      _electrical)
+from .rollout import (BLOCK_STEPS, PROGRESS_MIN_STEPS, ROAD_MARGIN, BatchStepper, Block, Rollout,
+                      RunConfig, SingleStepper, Stepper, _electrical)
 from .strut import StrutDrive
 
 SCENARIOS = ("iso", "roll-bump", "pitch-step")
@@ -167,37 +165,6 @@ def make_tracks(config: RunConfig, params: FullCarParams, *, coherence: str = "i
 # --------------------------------------------------------------------------------------------
 
 
-class _Single:
-    def __init__(self, fcm: FullCarModel):
-        self.model = fcm.model
-        self.data = mujoco.MjData(fcm.model)
-        mujoco.mj_resetDataKeyframe(self.model, self.data, fcm.keyframe)
-        self.nsim = 1
-        self.qpos = self.data.qpos[None, :]
-        self.qvel = self.data.qvel[None, :]
-        self.qacc = self.data.qacc[None, :]
-        self.ctrl = self.data.ctrl[None, :]
-        self.mocap_pos = self.data.mocap_pos[None, :, :]
-
-    def step(self) -> None:
-        mujoco.mj_step(self.model, self.data)
-
-
-class _Batched:
-    def __init__(self, fcm: FullCarModel, nsim: int, nthread: int):
-        self.batch = mujoco.batch.Batch(fcm.model, nsim, nthread)
-        self.batch.reset(keyframe=fcm.keyframe)
-        self.nsim = nsim
-        self.qpos = self.batch.bind("qpos")
-        self.qvel = self.batch.bind("qvel")
-        self.qacc = self.batch.bind("qacc")
-        self.ctrl = self.batch.bind("ctrl")
-        self.mocap_pos = self.batch.bind("mocap_pos")
-
-    def step(self) -> None:
-        self.batch.step()
-
-
 def _strut_vehicle(params: FullCarParams) -> VehicleParams:
     """The axle quarter car whose ELEMRD timestep limit is the tighter (smaller relative mass)."""
     front, rear = params.quarter_car("front"), params.quarter_car("rear")
@@ -246,7 +213,7 @@ def start_pose(params: FullCarParams, zr0: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _simulate(
     fcm: FullCarModel,
-    stepper: _Single | _Batched,
+    stepper: Stepper,
     controller: Controller,
     config: RunConfig,
     roads: Sequence[TwoTrackRoad],
@@ -462,7 +429,7 @@ def run_full_car(
     controller = controller if controller is not None else passive_controller(params)
     tracks = road if road is not None else make_tracks(config, params, coherence=coherence, scenario=scenario)
     fcm = build_full_car(params, left=tracks.left, right=tracks.right, timestep=config.dt)
-    return _simulate(fcm, _Single(fcm), controller, config, [tracks], np.zeros(1, dtype=np.int64),
+    return _simulate(fcm, SingleStepper(fcm), controller, config, [tracks], np.zeros(1, dtype=np.int64),
                      [config.seed], record, progress, sink, rear_lag)
 
 
@@ -498,5 +465,5 @@ def run_full_car_batch(
     roads = [make_tracks(config, params, coherence=coherence, scenario=scenario, seed=s) for s in unique]
     road_index = np.array([unique.index(s) for s in seeds], dtype=np.int64)
     fcm = build_full_car(params, left=roads[0].left, right=roads[0].right, timestep=config.dt)
-    return _simulate(fcm, _Batched(fcm, len(seeds), nthread), controller, config, roads, road_index,
+    return _simulate(fcm, BatchStepper(fcm, len(seeds), nthread), controller, config, roads, road_index,
                      seeds, record, progress, sink, rear_lag)

@@ -159,8 +159,12 @@ class Rollout:
         return out
 
 
-class _Stepper:
-    """(nsim, ...) live arrays of the state and a step(); subclasses wrap MjData or Batch."""
+class Stepper:
+    """(nsim, ...) live arrays of the state and a step(); subclasses wrap MjData or Batch.
+
+    Built from any compiled vehicle with ``.model`` and ``.keyframe`` (the quarter car's
+    `QuarterCarModel`, the full car's `FullCarModel`), reset to that keyframe.
+    """
 
     qpos: np.ndarray
     qvel: np.ndarray
@@ -173,7 +177,7 @@ class _Stepper:
         raise NotImplementedError
 
 
-class _SingleStepper(_Stepper):
+class SingleStepper(Stepper):
     def __init__(self, qcm: QuarterCarModel):
         self.model = qcm.model
         self.data = mujoco.MjData(qcm.model)
@@ -189,7 +193,7 @@ class _SingleStepper(_Stepper):
         mujoco.mj_step(self.model, self.data)
 
 
-class _BatchStepper(_Stepper):
+class BatchStepper(Stepper):
     def __init__(self, qcm: QuarterCarModel, nsim: int, nthread: int):
         self.batch = mujoco.batch.Batch(qcm.model, nsim, nthread)
         self.batch.reset(keyframe=qcm.keyframe)
@@ -232,7 +236,7 @@ def _electrical(elemrd: Elemrd | None, x, v, yield_force, current, full: bool) -
 
 def _simulate(
     qcm: QuarterCarModel,
-    stepper: _Stepper,
+    stepper: Stepper,
     controller: Controller,
     config: RunConfig,
     roads: Sequence[RoadProfile],
@@ -396,7 +400,7 @@ def run(
     vehicle = vehicle or VehicleParams()
     profile = road if road is not None else make_road(config)
     qcm = build_quarter_car(vehicle, road=profile, timestep=config.dt)
-    stepper = _SingleStepper(qcm)
+    stepper = SingleStepper(qcm)
     return _simulate(
         qcm, stepper, controller, config, [profile], np.zeros(1, dtype=np.int64), [config.seed],
         record, progress, sink,
@@ -434,5 +438,5 @@ def run_batch(
     roads = [make_road(config, seed) for seed in unique]
     road_index = np.array([unique.index(s) for s in seeds], dtype=np.int64)
     qcm = build_quarter_car(vehicle, road=roads[0], timestep=config.dt)
-    stepper = _BatchStepper(qcm, len(seeds), nthread)
+    stepper = BatchStepper(qcm, len(seeds), nthread)
     return _simulate(qcm, stepper, controller, config, roads, road_index, seeds, record, progress, sink)
