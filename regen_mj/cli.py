@@ -45,14 +45,22 @@ _positive = _number(strict=True)
 _nonnegative = _number(strict=False)
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: accepted range is an integer >= 0")
-    return value
+def integer_at_least(low: int):
+    """argparse type: an integer >= ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{text!r}: accepted range is an integer >= {low}")
+        return value
+
+    return parse
+
+
+_seed = integer_at_least(0)
 
 
 def _add_vehicle(p: argparse.ArgumentParser) -> None:
@@ -608,29 +616,16 @@ def _dumps(value: Any) -> str:
 
 
 # -- tune and reproduce (regen_mj/tune.py, regen_mj/reproduce.py) ---------------------------------
-def _count(low: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{text!r}: accepted range is an integer >= {low}")
-        return value
-
-    return parse
-
-
 def _add_study_parsers(sub) -> None:
     tunable = ("lqr", "pid", "constant-current", "passive")  # regen_mj.tune.TUNABLE (it loads MuJoCo)
     tune = sub.add_parser("tune", help="NSGA-II tuning of a controller on the paper's problem (pymoo)")
     tune.add_argument("controller", choices=tunable, help="what to tune (lqr: q1, q2, q3; pid: kp, ki, kd)")
-    tune.add_argument("--pop", type=_count(4), default=64, help="population size (default 64)")
-    tune.add_argument("--gens", type=_count(1), default=50, help="generations (default 50)")
-    tune.add_argument("--roads", type=_count(1), default=1,
+    tune.add_argument("--pop", type=integer_at_least(4), default=64, help="population size (default 64)")
+    tune.add_argument("--gens", type=integer_at_least(1), default=50, help="generations (default 50)")
+    tune.add_argument("--roads", type=integer_at_least(1), default=1,
                       help="common random roads per candidate, seeds SEED, SEED+1, ... (default 1)")
-    tune.add_argument("--nthread", type=_count(0), default=0, help="Batch threads (default: all cores)")
-    tune.add_argument("--workers", type=_count(1), default=1,
+    tune.add_argument("--nthread", type=integer_at_least(0), default=0, help="Batch threads (default: all cores)")
+    tune.add_argument("--workers", type=integer_at_least(1), default=1,
                       help="split each generation's batch over N processes (same results; default 1)")
     tune.add_argument("--out", metavar="DIR", default=None, help="output folder (default tune-CONTROLLER)")
     _add_road(tune)
@@ -650,7 +645,7 @@ def _add_study_parsers(sub) -> None:
     rep.add_argument("--seed", type=_seed, default=0, help="first road seed (default 0)")
     rep.add_argument("--reference", metavar="FILE", default=None,
                      help="the paper's numbers (default $REGEN_MJ_REFERENCE, else ../shared/reference/wei2025.toml)")
-    rep.add_argument("--nthread", type=_count(0), default=0, help="Batch threads (default: all cores)")
+    rep.add_argument("--nthread", type=integer_at_least(0), default=0, help="Batch threads (default: all cores)")
 
 
 def _out_dir(text: str) -> Path:

@@ -12,32 +12,10 @@ import sys
 import time
 from pathlib import Path
 
+from ..cli import _positive, integer_at_least
 from ..params import ParameterError
 
 MESHES = ("coarse", "default", "fine")
-
-
-def _int_at_least(low: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{text!r}: accepted range is an integer >= {low}")
-        return value
-
-    return parse
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r}: accepted range is a finite number > 0")
-    return value
 
 
 def add_parsers(sub) -> None:
@@ -48,7 +26,7 @@ def add_parsers(sub) -> None:
     fem = gsub.add_parser("fem", help="ke(x), cogging F_c(x) and no-load power of one design (FEM)")
     fem.add_argument("--design", metavar="FILE", help="design TOML with a [generator] table "
                      "(default: the paper's initial design, Table 1)")
-    fem.add_argument("--positions", type=_int_at_least(5), default=17,
+    fem.add_argument("--positions", type=integer_at_least(5), default=17,
                      help="mover positions across the +-40 mm stroke (default 17, as the study)")
     fem.add_argument("--mesh", choices=MESHES, default="default", help="mesh level (default: default)")
     fem.add_argument("--turns", type=_positive, default=None,
@@ -61,9 +39,9 @@ def add_parsers(sub) -> None:
 
     study = gsub.add_parser("study", help="LHS + FEM + MLP surrogate + NSGA-II (paper section 3)")
     study.add_argument("--quick", action="store_true", help="test-suite size (12 samples, 5 positions, coarse mesh)")
-    study.add_argument("--seed", type=_int_at_least(0), required=True, help="one seed for everything")
+    study.add_argument("--seed", type=integer_at_least(0), required=True, help="one seed for everything")
     study.add_argument("--out", metavar="DIR", required=True, help="output folder (holds the FEM cache)")
-    study.add_argument("--workers", type=_int_at_least(0), default=0, help="processes (default: all cores)")
+    study.add_argument("--workers", type=integer_at_least(0), default=0, help="processes (default: all cores)")
     study.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 
