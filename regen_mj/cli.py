@@ -669,7 +669,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
                f"--road-class {road.road_class} --speed {config.speed:g} --road-convention {road.convention} "
                f"--road-cutoff {road.cutoff_spatial_frequency:g} --road-generator {road.generator}"
                + (f" --vehicle {args.vehicle}" if args.vehicle else "")
-               + (f" --load {args.load}" if args.load else ""))
+               + (f" --load {args.load}" if args.load else "")
+               + (f" --generator {args.generator}" if getattr(args, "generator", None) else ""))
     paths = result.write(out, metadata={"command": command})
     summary = result.describe()
     summary["files"] = [str(p) for p in paths]
