@@ -126,21 +126,27 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
                    help="apply the law's desired force with an ideal actuator (no ELEMRD, no clipping)")
 
 
+def _add_rollout_options(p: argparse.ArgumentParser) -> None:
+    """What `run` and `view` share: the controller and its options, road, vehicle, run settings,
+    and the full car's --model / --track-coherence / --scenario."""
+    from .full_car_cli import add_run_options as add_full_car_run_options
+
+    p.add_argument("--controller", default=None,
+                   help=f"{', '.join(_controller_names())} (default: the --weights file's, else passive)")
+    p.add_argument("--current", type=_nonnegative, default=None,
+                   help="constant-current: ELEMRD coil current [A] (default 0)")
+    _add_controller_options(p)
+    _add_run(p)
+    add_full_car_run_options(p)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="regen-mj", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     run = sub.add_parser("run", help="one rollout on an ISO 8608 road; prints the metrics")
-    run.add_argument("--controller", default=None,
-                     help=f"{', '.join(_controller_names())} (default: the --weights file's, else passive)")
-    run.add_argument("--current", type=_nonnegative, default=None,
-                     help="constant-current: ELEMRD coil current [A] (default 0)")
-    _add_controller_options(run)
-    _add_run(run)
+    _add_rollout_options(run)
     _add_outputs(run)
-    from .full_car_cli import add_run_options as _add_full_car_run_options
-
-    _add_full_car_run_options(run)  # --model full_car, --track-coherence, --scenario
 
     _add_replay_parsers(sub)
 
@@ -354,15 +360,7 @@ def _add_replay_parsers(sub) -> None:
     log.add_argument("file", metavar="FILE")
     log.add_argument("--json", action="store_true", help="print one JSON object")
     view = sub.add_parser("view", help="run, then serve the meshcat replay on 127.0.0.1 (Ctrl-C ends it)")
-    view.add_argument("--controller", default=None,
-                      help=f"{', '.join(_controller_names())} (default: the --weights file's, else passive)")
-    view.add_argument("--current", type=_nonnegative, default=None,
-                      help="constant-current: ELEMRD coil current [A] (default 0)")
-    _add_controller_options(view)
-    _add_run(view)
-    from .full_car_cli import add_run_options
-
-    add_run_options(view)
+    _add_rollout_options(view)
 
 
 def _run_with_outputs(args: argparse.Namespace, controller, config, vehicle: VehicleParams, *, runner=None):
