@@ -17,6 +17,34 @@ def reference() -> dict:
     return load_reference()
 
 
+def default_sigint() -> None:
+    """``preexec_fn`` for a child that a test interrupts with SIGINT: restore its default action.
+
+    A parent that ignores SIGINT (nohup, some CI runners) passes SIG_IGN on to every child across
+    exec, so the child's Python never installs its Ctrl-C handler and the signal does nothing.
+    Catches nothing itself; without it the Ctrl-C tests fail only under such a parent."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def assert_same_roots(actual, expected, rtol: float = 1e-8) -> None:
+    """Two sets of complex roots (poles, eigenvalues) are equal as multisets, to ``rtol`` of the
+    largest magnitude: each root is paired with its nearest partner (an optimal assignment), so
+    the order of a conjugate pair, which `np.sort_complex` decides from real parts that may
+    differ at 1e-13, cannot fail the comparison."""
+    import numpy as np
+    from scipy.optimize import linear_sum_assignment
+
+    a, b = np.asarray(actual, complex).ravel(), np.asarray(expected, complex).ravel()
+    assert a.shape == b.shape, (a, b)
+    distance = np.abs(a[:, None] - b[None, :])
+    rows, cols = linear_sum_assignment(distance)
+    scale = max(float(np.max(np.abs(b))), np.finfo(float).tiny)
+    worst = float(np.max(distance[rows, cols]))
+    assert worst <= rtol * scale, f"roots differ by {worst:.3g} (> {rtol:g} x {scale:.3g}): {a} vs {b}"
+
+
 def assert_view_serves_and_ends_on_ctrl_c(*args: str) -> None:
     """``regen-mj ARGS`` prints a 127.0.0.1 URL that serves meshcat; Ctrl-C ends it with status
     130, one line "regen-mj: interrupted" and no traceback, and the server goes with it."""
@@ -27,7 +55,7 @@ def assert_view_serves_and_ends_on_ctrl_c(*args: str) -> None:
     import urllib.request
 
     proc = subprocess.Popen([sys.executable, "-P", "-m", "regen_mj.cli", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     try:
         url = None
         for line in proc.stdout:

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from conftest import assert_same_roots
 from regen_mj.controllers import paper_lqr
 from regen_mj.controllers.lqr import lqr_gain, paper_weights, weighting_matrices
 from regen_mj.controllers.weights import read_weights, write_weights
@@ -54,8 +55,7 @@ def test_lqr_gain_solves_riccati(q):
     eig = np.linalg.eigvalsh(0.5 * (s + s.T))
     assert np.all(eig >= -1e-12 * eig.max())  # S >= 0 (singular when a weight is zero)
     assert np.all(np.linalg.eigvals(ss.A - ss.B @ k).real < 0)
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(ss.A - ss.B @ k)),
-                               np.sort_complex(poles), rtol=1e-8)
+    assert_same_roots(np.linalg.eigvals(ss.A - ss.B @ k), poles, rtol=1e-8)
     # The cost the gain minimises is the paper's: Y' Q0 Y with Y = C X + D U, for any X and U.
     rng = np.random.default_rng(0)
     x, u = rng.normal(size=(4, 1)), rng.normal(size=(1, 1))

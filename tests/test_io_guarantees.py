@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import default_sigint
 from regen_mj.errors import OutputError, ParameterError
 
 
@@ -42,6 +43,7 @@ def cli(*args: str, cwd: Path, timeout: float = 120, **kwargs) -> subprocess.Com
 def start(*args: str, cwd: Path, **kwargs) -> subprocess.Popen:
     kwargs.setdefault("stdout", subprocess.PIPE)
     kwargs.setdefault("stderr", subprocess.PIPE)
+    kwargs.setdefault("preexec_fn", default_sigint)  # Ctrl-C reaches it under a parent ignoring SIGINT
     return subprocess.Popen([*_script(), *args], cwd=cwd, env=ENV, **kwargs)
 
 
