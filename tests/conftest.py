@@ -86,3 +86,22 @@ def pytest_configure(config):
         raise pytest.UsageError(
             "regen_mj was imported from the source folder; install it (pip install '.[test]') and "
             "run the tests with `python -P -m pytest` so the installed package is tested")
+
+
+# The packages whose releases have changed this suite's results before (pole ordering in scipy,
+# MuJoCo's C API, numpy's printing): shown in the header so a CI log says which versions it ran.
+REPORTED_PACKAGES = ("mujoco", "dm-control", "numpy", "scipy", "control", "pymoo", "mcap", "meshcat")
+
+
+def pytest_report_header(config):
+    """One header line with the versions pip resolved (CI tests the open ranges of pyproject.toml;
+    `.ci/constraints.txt` pins the last green set, docs/ci.md)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def of(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "absent"
+
+    return "regen-mj dependencies: " + ", ".join(f"{name} {of(name)}" for name in REPORTED_PACKAGES)
