@@ -8,12 +8,14 @@ import numpy as np
 
 from regen_mj.control import Observation
 from regen_mj.params import ElemrdParams, ParameterError
+from regen_mj.plugin.laws import NativeLaw
 
 
 class ConstantCurrent:
     """Hold the coil current at ``current`` [A] (scalar or one per simulation)."""
 
     output = "current"
+    native_name = "constant"  # the plugin's law (regen_mj.plugin.laws)
 
     def __init__(self, current: float | np.ndarray = 0.0, max_current: float | None = None):
         limit = ElemrdParams().max_current if max_current is None else max_current
@@ -30,6 +32,11 @@ class ConstantCurrent:
 
     def __call__(self, observation: Observation) -> np.ndarray:
         return self._out
+
+    def native_form(self, nsim: int, dt: float) -> NativeLaw:
+        """The plugin's constant law for ``nsim`` simulations (operand: the current)."""
+        self.reset(nsim, dt)
+        return NativeLaw.of("constant", nsim, (self.current,))
 
     def describe(self) -> dict[str, Any]:
         i = self.current

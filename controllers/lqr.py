@@ -80,6 +80,7 @@ class LQR(SemiActiveController):
 
     name = "lqr"
     parameter_names = ("q1", "q2", "q3")
+    native_name = "lqr"
 
     def __init__(self, vehicle: VehicleParams | None = None, *, q1: Any = None, q2: Any = None,
                  q3: Any = None, saturate: bool = True, active: bool = False):
@@ -113,6 +114,10 @@ class LQR(SemiActiveController):
         k = self._k
         return (k[0] * observation.body_velocity + k[1] * observation.wheel_velocity
                 + k[2] * observation.suspension_deflection + k[3] * observation.tire_deflection)
+
+    def native_operands(self) -> list[np.ndarray]:
+        """The -K rows, as `desired_force` uses them."""
+        return self._k
 
 
 def paper_weights() -> dict[str, float]:

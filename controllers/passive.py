@@ -8,12 +8,14 @@ import numpy as np
 
 from regen_mj.control import Observation
 from regen_mj.params import ParameterError
+from regen_mj.plugin.laws import NativeLaw
 
 
 class PassiveDamper:
     """Ideal linear damper of coefficient ``damping`` [N s/m]; scalar or one per simulation."""
 
     output = "force"
+    native_name = "passive"  # the plugin's law (regen_mj.plugin.laws)
 
     def __init__(self, damping: float | np.ndarray = 1500.0):
         c = np.asarray(damping, dtype=float)
@@ -27,6 +29,11 @@ class PassiveDamper:
 
     def __call__(self, observation: Observation) -> np.ndarray:
         return self.damping * observation.suspension_velocity
+
+    def native_form(self, nsim: int, dt: float) -> NativeLaw:
+        """The plugin's passive law for ``nsim`` simulations (operand: the damping)."""
+        self.reset(nsim, dt)
+        return NativeLaw.of("passive", nsim, (self.damping,))
 
     def describe(self) -> dict[str, Any]:
         c = self.damping

@@ -56,6 +56,7 @@ class PID(SemiActiveController):
 
     name = "pid"
     parameter_names = ("kp", "ki", "kd", "tau_i")
+    native_name = "pid"
 
     def __init__(self, vehicle: VehicleParams | None = None, *, kp: Any = None, ki: Any = None,
                  kd: Any = None, tau_i: Any = DEFAULT_INTEGRAL_TIME, saturate: bool = True,
@@ -83,3 +84,7 @@ class PID(SemiActiveController):
         integral *= self._decay
         integral += self._gain * velocity
         return self.kp * velocity + self.ki * integral + self.kd * observation.body_acceleration
+
+    def native_operands(self) -> tuple[np.ndarray, ...]:
+        """kp, ki, kd and the discretised leak exp(-dt / tau_i), tau_i (1 - exp(-dt / tau_i))."""
+        return (self.kp, self.ki, self.kd, self._decay, self._gain)

@@ -38,6 +38,7 @@ class Skyhook(SemiActiveController):
 
     name = "skyhook"
     parameter_names = ("c_sky",)
+    native_name = "skyhook"
 
     def __init__(self, vehicle: VehicleParams | None = None, *, c_sky: Any = DEFAULT_SKY_DAMPING,
                  saturate: bool = True, active: bool = False):
@@ -47,12 +48,16 @@ class Skyhook(SemiActiveController):
     def desired_force(self, observation: Observation) -> np.ndarray:
         return self.c_sky * observation.body_velocity
 
+    def native_operands(self) -> tuple[np.ndarray]:
+        return (self.c_sky,)
+
 
 class Groundhook(SemiActiveController):
     """Clipped groundhook: desired force ``-c_ground zt'`` [N]; ``c_ground`` [N s/m] scalar or (nsim,)."""
 
     name = "groundhook"
     parameter_names = ("c_ground",)
+    native_name = "groundhook"
 
     def __init__(self, vehicle: VehicleParams | None = None, *, c_ground: Any = DEFAULT_GROUND_DAMPING,
                  saturate: bool = True, active: bool = False):
@@ -62,12 +67,16 @@ class Groundhook(SemiActiveController):
     def desired_force(self, observation: Observation) -> np.ndarray:
         return -self.c_ground * observation.wheel_velocity
 
+    def native_operands(self) -> tuple[np.ndarray]:
+        return (self.c_ground,)
+
 
 class Hybrid(SemiActiveController):
     """Clipped hybrid: desired force ``c_sky zs' - c_ground zt'`` [N]; both [N s/m], scalar or (nsim,)."""
 
     name = "hybrid"
     parameter_names = ("c_sky", "c_ground")
+    native_name = "hybrid"
 
     def __init__(self, vehicle: VehicleParams | None = None, *, c_sky: Any = DEFAULT_SKY_DAMPING,
                  c_ground: Any = 0.5 * DEFAULT_GROUND_DAMPING, saturate: bool = True,
@@ -78,3 +87,6 @@ class Hybrid(SemiActiveController):
 
     def desired_force(self, observation: Observation) -> np.ndarray:
         return self.c_sky * observation.body_velocity - self.c_ground * observation.wheel_velocity
+
+    def native_operands(self) -> tuple[np.ndarray, np.ndarray]:
+        return (self.c_sky, self.c_ground)

@@ -36,8 +36,10 @@ _EXPORTS = {
     "VehicleParams": ".params",
     "build_quarter_car": ".model",
     "load_vehicle": ".params",
-    "run": ".rollout",
-    "run_batch": ".rollout",
+    "run": ".engine",
+    "run_batch": ".engine",
+    "run_full_car": ".engine",
+    "run_full_car_batch": ".engine",
 }
 
 __all__ = sorted([*_EXPORTS, "plugin_library"])

@@ -29,6 +29,7 @@ from .full_car import CORNERS, FullCarModel, FullCarParams, build_full_car, chec
 from .errors import NotFoundError
 from .metrics import REGIME_KEYS, _per_sim_sum
 from .params import ParameterError, VehicleParams
+from .plugin.laws import native_name
 from .road import FunctionStream, RoadProfile, _sample_count
 from .road_tracks import TwoTrackRoad, generate_track_streams
 from .rollout import (ROAD_MARGIN, BatchStepper, Block, Corners, Rollout, RunConfig, SingleStepper, Stepper,
@@ -108,6 +109,13 @@ class AxleControllers:
 
     def describe(self) -> dict[str, Any]:
         return {"controller": "per-axle", "front": self.front.describe(), "rear": self.rear.describe()}
+
+    @property
+    def native_name(self) -> str | None:
+        """"per-axle" where both axles' laws run in the plugin (`regen_mj.native.corner_laws` gives
+        each corner its axle's law), else None."""
+        both = native_name(self.front) is not None and native_name(self.rear) is not None
+        return "per-axle" if both else None
 
 
 def per_axle(params: FullCarParams, factory: Callable[[str, VehicleParams], Controller]) -> AxleControllers:

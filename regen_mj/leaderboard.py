@@ -175,7 +175,8 @@ def run_leaderboard(
     progress: bool | None = None,
 ) -> Leaderboard:
     """Run every entry on every (road class, speed) on the same ``nroads`` roads; see the module."""
-    from .rollout import RunConfig, run_batch
+    from .engine import run_batch
+    from .rollout import RunConfig
 
     vehicle = vehicle or default_vehicle()
     entries = list(entries) if entries is not None else default_entries(vehicle)

@@ -25,8 +25,7 @@ from __future__ import annotations
 import math
 import os
 import threading
-from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import mujoco
 import mujoco.rollout
@@ -41,6 +40,7 @@ from .full_car_rollout import FullCarCorners
 from .metrics import REGIME_KEYS, MetricAccumulator
 from .model import QuarterCarModel, build_quarter_car
 from .params import ParameterError, VehicleParams, default_vehicle
+from .plugin.laws import NATIVE_LAWS, NPARAM, NativeLaw, native_name
 from .road import RoadProfile, RoadStream
 from .road_tracks import TwoTrackRoad
 from .rollout import (BLOCK_STEPS, DIVERGENCE_ADVICE, LOG_SIGNALS, PROGRESS_MIN_STEPS, Block, Corners,
@@ -50,7 +50,6 @@ from .stability import WARNING_TEXT, quiet_mujoco_log
 from .strut import StrutDrive
 from .validate import batch_seeds
 
-NPARAM = 5  # law parameters per simulation in the plugin state (elemrd.c NPARAM)
 # Offsets in one ELEMRD actuator's plugin state (elemrd.c): parameters, then the committed
 # states, then the pending copy of step n's states.
 STATE_COMMAND, STATE_COIL, STATE_YIELD, STATE_GENERATOR, STATE_INTEGRAL, STATE_ACCEL = range(NPARAM, NPARAM + 6)
@@ -87,83 +86,30 @@ NENERGY = ENERGY_STORE_LOW + 1
 ROAD_NUMERIC = "road_profile"
 CHUNK_STEPS = 16 * BLOCK_STEPS  # steps per rollout call (bounded memory on long runs)
 CHUNK_BYTES = 2**26  # and at most this much recorded state per call [bytes] (large batches, the full car)
-NATIVE_LAWS = ("constant", "passive", "skyhook", "groundhook", "hybrid", "lqr", "pid")
-
-
-@dataclass(frozen=True)
-class NativeLaw:
-    """A controller as the plugin runs it: law name, parameters (nsim, NPARAM), clipping rule."""
-
-    name: str
-    params: np.ndarray
-    saturate: bool
 
 
 def native_law(controller: Controller, nsim: int, dt: float) -> NativeLaw:
-    """The plugin law equal to ``controller`` (one of the shipped laws), for ``nsim`` simulations.
-
-    The parameters are the controller's own numbers, taken after ``controller.reset(nsim, dt)``
-    (LQR: its gain rows -K; PID: its discretised leak, exp(-dt / tau_i) and tau_i (1 - exp(...))),
-    so the plugin computes the desired force with the same operands. Raises ParameterError for a
-    controller without a native law (a Python controller or policy: use the numpy engine) or an
-    ideal active one (``active=True``).
+    """The plugin law equal to ``controller``, for ``nsim`` simulations: the controller's own
+    `native_form` (`regen_mj.plugin.laws`), taken after ``controller.reset(nsim, dt)`` so the
+    plugin computes the desired force with the same operands. Raises ParameterError for a
+    controller without one (a Python controller or policy, a sensed one, an ideal active one).
     """
-    from .controllers import LQR, PID, ConstantCurrent, Groundhook, Hybrid, PassiveDamper, Skyhook
-
-    controller.reset(nsim, dt)
-    params = np.zeros((nsim, NPARAM))
-
-    def put(k: int, value: Any) -> None:
-        params[:, k] = np.broadcast_to(np.asarray(value, dtype=float).reshape(-1), (nsim,))
-
-    saturate = True
-    if isinstance(controller, ConstantCurrent):
-        name = "constant"
-        put(0, controller.current)
-    elif isinstance(controller, PassiveDamper):
-        name = "passive"
-        put(0, controller.damping)
-    elif isinstance(controller, (Skyhook, Groundhook, Hybrid, LQR, PID)) and not controller.active:
-        saturate = controller.layer.saturate
-        if isinstance(controller, Hybrid):
-            name = "hybrid"
-            put(0, controller.c_sky)
-            put(1, controller.c_ground)
-        elif isinstance(controller, Skyhook):
-            name = "skyhook"
-            put(0, controller.c_sky)
-        elif isinstance(controller, Groundhook):
-            name = "groundhook"
-            put(0, controller.c_ground)
-        elif isinstance(controller, LQR):
-            name = "lqr"
-            for k, row in enumerate(controller._k):  # -K rows, as LQR.desired_force uses them
-                put(k, row)
-        else:
-            name = "pid"
-            for k, value in enumerate((controller.kp, controller.ki, controller.kd,
-                                       controller._decay, controller._gain)):
-                put(k, value)
-    else:
+    if native_name(controller) is None:
         what = getattr(controller, "name", type(controller).__name__)
         raise ParameterError(
             f"controller {what!r} has no native law (accepted: constant-current, passive, skyhook, "
             "groundhook, hybrid, lqr, lqr-paper, pid, not active=True); use engine 'python'")
-    return NativeLaw(name=name, params=params, saturate=saturate)
+    law = controller.native_form(nsim, dt)  # type: ignore[attr-defined]
+    if law.name not in NATIVE_LAWS or law.params.shape != (nsim, NPARAM):
+        raise ValueError(f"{type(controller).__name__}.native_form gave law {law.name!r} with operands "
+                         f"{law.params.shape}; the plugin takes one of {NATIVE_LAWS} with ({nsim}, {NPARAM})")
+    return law
 
 
 def has_native_law(controller: Controller) -> bool:
-    """True if `native_law` accepts ``controller`` (a shipped law, not an ideal active one), or it
-    is `AxleControllers` of two such (the full car's per-axle laws)."""
-    from .controllers import LQR, PID, ConstantCurrent, Groundhook, Hybrid, PassiveDamper, Skyhook
-    from .full_car_rollout import AxleControllers
-
-    if isinstance(controller, AxleControllers):
-        return has_native_law(controller.front) and has_native_law(controller.rear)
-
-    if isinstance(controller, (ConstantCurrent, PassiveDamper)):
-        return True
-    return isinstance(controller, (Skyhook, Groundhook, Hybrid, LQR, PID)) and not controller.active
+    """True if `native_law` accepts ``controller`` (it names a plugin law), or it is
+    `AxleControllers` of two such (the full car's per-axle laws). Resets and solves nothing."""
+    return native_name(controller) is not None
 
 
 def first_metric_step(config: RunConfig) -> int:
@@ -317,7 +263,7 @@ def corner_laws(controller: Controller, ncorner: int, nsim: int, dt: float) -> l
     laws = []
     for law, count in parts:
         for c in range(count):
-            laws.append(NativeLaw(name=law.name, params=law.params[c * nsim:(c + 1) * nsim], saturate=law.saturate))
+            laws.append(law.rows(c * nsim, (c + 1) * nsim))
     return laws
 
 
@@ -692,7 +638,8 @@ def run(controller: Controller, config: RunConfig | None = None, vehicle: Vehicl
 def run_batch(controller: Controller, config: RunConfig | None = None,
               vehicle: VehicleParams | None = None, *, seeds: Sequence[int] | None = None,
               nsim: int | None = None, nthread: int | None = None, record: bool = False,
-              progress: bool | None = None, plugin_sums: bool = False) -> Rollout:
+              progress: bool | None = None, plugin_sums: bool = False,
+              sink: Callable[[Block], None] | None = None) -> Rollout:
     """Many rollouts in one `mujoco.rollout` call; arguments and result as `regen_mj.rollout.run_batch`.
 
     Simulation i drives on the road of ``seeds[i]`` (common random roads: equal seeds share one
@@ -700,10 +647,11 @@ def run_batch(controller: Controller, config: RunConfig | None = None,
     ``plugin_sums`` (no log; what tuning uses): the metrics from the plugin's running sums (C,
     summed step by step: within about 1e-13 relative of the numpy engine's pairwise sums), the
     comfort metrics and regime fractions from the recorded step signals; Python touches each
-    chunk of steps once instead of every 256-step block's dozen signals.
+    chunk of steps once instead of every 256-step block's dozen signals. ``sink`` gets every
+    `Block` of steps, after each chunk of rollout (not with ``plugin_sums``).
     """
-    if plugin_sums and record:
-        raise ParameterError("run_batch: plugin_sums gives no log (record must be False)")
+    if plugin_sums and (record or sink is not None):
+        raise ParameterError("run_batch: plugin_sums gives no log (record must be False, sink None)")
     config = config or RunConfig()
     vehicle = vehicle or default_vehicle()
     seeds, unique, road_index = batch_seeds(seeds, nsim, config.seed)
@@ -711,7 +659,7 @@ def run_batch(controller: Controller, config: RunConfig | None = None,
     law = native_law(controller, len(seeds), config.dt)
     qcm = build_native_quarter_car(vehicle, roads, config.speed, config.dt, law.name, law.saturate,
                                    config.first_metric_step)
-    return _simulate(qcm, controller, config, roads, road_index, seeds, record, nthread, progress=progress,
+    return _simulate(qcm, controller, config, roads, road_index, seeds, record, nthread, sink, progress=progress,
                      sums_only=plugin_sums)
 
 

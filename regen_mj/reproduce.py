@@ -35,8 +35,9 @@ from .control import make_controller
 from .metrics import psi as psi_score, welch_psd
 from .params import ParameterError, VehicleParams, elemrd_params_for_load, load_vehicle
 from .reference import load_reference, packaged_path
+from .engine import run_batch
 from .road import RoadSpec
-from .rollout import RunConfig, run_batch
+from .rollout import RunConfig
 from .serialize import jsonable
 
 ROWS = ("passive", "lqr", "lqr_prose", "lqr_tuned", "pid", "skyhook")

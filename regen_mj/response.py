@@ -142,7 +142,8 @@ def estimate_response(
     the Nyquist frequency are returned.
     """
     from .road import RoadSpec
-    from .rollout import RunConfig, run
+    from .engine import run
+    from .rollout import RunConfig
 
     vehicle = vehicle or default_vehicle()
     if not (math.isfinite(segment_seconds) and segment_seconds > 0):
@@ -220,7 +221,8 @@ def stepped_sine_response(
     ``frequencies`` [Hz] default: 16 log-spaced from 0.5 to 20 Hz.
     """
     from .road import RoadProfile
-    from .rollout import RunConfig, run
+    from .engine import run
+    from .rollout import RunConfig
 
     vehicle = vehicle or default_vehicle()
     freqs = np.geomspace(0.5, 20.0, 16) if frequencies is None else np.atleast_1d(np.asarray(frequencies, float))

@@ -38,13 +38,14 @@ zero, so Fa v < 0 for part of each stroke: it dissipates per cycle, not at every
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 from .control import Observation
 from .elemrd import Elemrd
 from .params import ElemrdParams, ParameterError, VehicleParams, default_vehicle
+from .plugin.laws import NativeLaw
 
 
 class SemiActiveLayer:
@@ -161,6 +162,10 @@ class SemiActiveController:
 
     name = "semi-active"
     parameter_names: tuple[str, ...] = ()
+    # The ELEMRD plugin's law that computes the same desired force (`regen_mj.plugin.laws`), or
+    # None where the law runs in Python only; a subclass that sets it implements `native_operands`.
+    # An ideal active instance has none (no ELEMRD).
+    native_name: str | None = None
 
     def __init__(self, vehicle: VehicleParams | None = None, *, saturate: bool = True,
                  active: bool = False):
@@ -168,6 +173,8 @@ class SemiActiveController:
             raise ParameterError(f"vehicle = {vehicle!r}: accepted is a regen_mj.params.VehicleParams")
         self.vehicle = vehicle or default_vehicle()
         self.active = bool(active)
+        if self.active:
+            self.native_name = None
         self.output = "force" if self.active else "current"
         self.layer = SemiActiveLayer(self.vehicle.elemrd, saturate=saturate)
         self.nsim = 0
@@ -180,7 +187,21 @@ class SemiActiveController:
     def _reset_state(self, nsim: int, dt: float) -> None:
         """Clear internal state (integrators) for a new run; default: none."""
 
+    def native_operands(self) -> Sequence[Any]:
+        """The plugin law's operands after `reset` (scalars or (nsim,) arrays, elemrd.c's order),
+        the numbers `desired_force` itself uses, so both compute with the same operands."""
+        raise NotImplementedError(f"{type(self).__name__} names native law {self.native_name!r} "
+                                  "but gives no native_operands")
+
     # -- protocol ------------------------------------------------------------------------------
+    def native_form(self, nsim: int, dt: float) -> NativeLaw:
+        """This law in the plugin for ``nsim`` simulations at step ``dt`` [s] (resets it first)."""
+        name = self.native_name
+        if name is None:
+            raise ParameterError(f"controller {self.name!r}{' (active)' if self.active else ''} has no native law")
+        self.reset(nsim, dt)
+        return NativeLaw.of(name, nsim, self.native_operands(), saturate=self.layer.saturate)
+
     def parameters(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in self.parameter_names}
 

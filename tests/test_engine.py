@@ -148,3 +148,80 @@ def test_native_results_do_not_depend_on_the_chunk_size(monkeypatch):
     small = native.run_full_car_batch(ConstantCurrent(0.5), config, params, seeds=[0, 1], nthread=1)
     for key, value in whole.metrics.items():
         np.testing.assert_array_equal(small.metrics[key], value, err_msg=key)
+
+
+# -- the public entry (regen_mj.engine): the plugin wherever a law has a native form -------------
+def test_public_run_uses_the_plugin_for_native_laws_and_python_for_the_rest(monkeypatch):
+    """Catches `regen_mj.run` / `run_batch` stepping the numpy law for a shipped native law (the
+    20x path), or sending a Python-only law to the plugin: the engine each call reaches is
+    recorded, and the two engines' metrics agree to the documented rounding (docs/native.md)."""
+    import regen_mj
+    from regen_mj import engine
+    from regen_mj.controllers import ADD
+
+    reached = []
+    for module, name in ((native, "run"), (native, "run_batch"), (rollout, "run"), (rollout, "run_batch")):
+        original = getattr(module, name)
+        monkeypatch.setattr(module, name, lambda *a, _o=original, _n=f"{module.__name__}.{name}", **k:
+                            (reached.append(_n), _o(*a, **k))[1])
+    config = RunConfig(duration=2.0, warmup=0.5)
+    vehicle = default_vehicle()
+    ours = regen_mj.run(paper_lqr(vehicle), config, vehicle, record=False).metrics_of()
+    reference = regen_mj.run(paper_lqr(vehicle), config, vehicle, record=False, engine="python").metrics_of()
+    regen_mj.run_batch(Skyhook(vehicle, c_sky=np.array([500.0, 2500.0])), config, vehicle, seeds=[0, 1])
+    regen_mj.run(ADD(vehicle), config, vehicle, record=False)
+    assert reached == ["regen_mj.native.run", "regen_mj.rollout.run", "regen_mj.native.run_batch",
+                       "regen_mj.rollout.run"]
+    for key, value in reference.items():
+        if isinstance(value, float) and value:
+            assert abs(ours[key] / value - 1) < 1e-9, key
+    assert engine.choose(Skyhook(vehicle, active=True)) == "python"  # ideal active: no ELEMRD
+
+
+def test_engine_refusals_name_the_value():
+    """Catches an unknown engine, or the plugin asked for a law it does not have, failing late or
+    with a raw exception instead of a ParameterError that says what is accepted."""
+    from regen_mj import engine
+    from regen_mj.controllers import ADD
+    from regen_mj.params import ParameterError
+    from regen_mj.sensors import Sensed
+
+    vehicle = default_vehicle()
+    with pytest.raises(ParameterError, match="engine = 'gpu'"):
+        engine.run(PassiveDamper(1500.0), RunConfig(duration=1.0), engine="gpu")
+    with pytest.raises(ParameterError, match="no native law .*constant-current"):
+        engine.run(ADD(vehicle), RunConfig(duration=1.0), vehicle, engine="native")
+    with pytest.raises(ParameterError, match="--sensor"):
+        engine.choose(Sensed(Skyhook(vehicle)), "native")
+    with pytest.raises(ParameterError, match="nthread"):
+        engine.run_batch(PassiveDamper(1500.0), RunConfig(duration=1.0), nthread=-1)
+
+
+def test_a_new_native_law_is_one_python_class():
+    """Catches the native engine knowing the laws by class (an isinstance ladder): a class it has
+    never seen that names the plugin's skyhook law and gives its operands runs in the plugin and
+    equals `Skyhook` with the same gain bit for bit."""
+    from regen_mj import engine
+    from regen_mj.semiactive import SemiActiveController
+
+    class BodyDamper(SemiActiveController):
+        name = "body-damper"
+        parameter_names = ("gain",)
+        native_name = "skyhook"
+
+        def __init__(self, vehicle, gain):
+            super().__init__(vehicle)
+            self.gain = np.asarray(float(gain))
+
+        def desired_force(self, observation):
+            return self.gain * observation.body_velocity
+
+        def native_operands(self):
+            return (self.gain,)
+
+    vehicle = default_vehicle()
+    config = RunConfig(duration=2.0, warmup=0.5)
+    assert engine.choose(BodyDamper(vehicle, 1800.0)) == "native"
+    ours = engine.run(BodyDamper(vehicle, 1800.0), config, vehicle, record=False).metrics_of()
+    skyhook = engine.run(Skyhook(vehicle, c_sky=1800.0), config, vehicle, record=False).metrics_of()
+    assert ours == skyhook

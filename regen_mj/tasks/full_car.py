@@ -108,9 +108,10 @@ class Physics(CornerPhysics):
         if not (math.isfinite(lag) and lag >= 0):
             raise ParameterError(f"rear_lag = {rear_lag!r} m: accepted range is a finite number >= 0")
         if native:
-            from ..native import NPARAM, NativeLaw, build_native_full_car
+            from ..native import build_native_full_car
+            from ..plugin.laws import NativeLaw
 
-            law = NativeLaw(name="current", params=np.zeros((1, NPARAM)), saturate=True)
+            law = NativeLaw.of("current", 1)
             fcm = build_native_full_car(params, [(road.left, road.right)], float(speed), timestep,
                                         [law] * len(CORNERS), rear_lag=lag)
         else:

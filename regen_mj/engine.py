@@ -1,0 +1,151 @@
+"""The one entry to a rollout: `run`, `run_batch`, `run_full_car`, `run_full_car_batch`.
+
+Every shipped law with a native form (`regen_mj.plugin.laws`: constant current, passive,
+skyhook, groundhook, hybrid, LQR, PID, clipped) runs inside the ELEMRD plugin, with no Python
+between physics steps (`regen_mj.native`, about 1.1x raw `mj_step`). Any other controller (a
+Python law such as ADD or the preview LQR, a sensed controller, an ideal active one, a policy)
+runs on the Python closed loop (`regen_mj.rollout`, `regen_mj.full_car_rollout`), which is also
+the numpy reference the plugin is tested against (``engine="python"``; docs/native.md: the two
+agree to about 1e-13 relative, not bit for bit). ``engine=None`` picks the native engine wherever
+it can; ``engine="native"`` refuses a controller without a native form, naming the laws that have
+one. The arguments are validated once, here, before anything is built.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+from .control import Controller
+from .params import ParameterError, VehicleParams, default_vehicle
+from .plugin.laws import native_name
+from .road import RoadProfile
+from .road_tracks import TwoTrackRoad
+from .rollout import Block, Rollout, RunConfig
+
+ENGINES = ("native", "python")
+
+
+def choose(controller: Controller, engine: str | None = None) -> str:
+    """The engine ``controller`` runs on: ``engine``, or (None) "native" where it has a native
+    form and "python" otherwise. ParameterError for an unknown engine, or "native" asked of a
+    controller without a native form (sensed, Python-only, active)."""
+    if engine is not None and engine not in ENGINES:
+        raise ParameterError(f"engine = {engine!r}: accepted are {', '.join(map(repr, ENGINES))} or None")
+    has_native = native_name(controller) is not None
+    if engine is None:
+        return "native" if has_native else "python"
+    if engine == "native" and not has_native:
+        from .native import native_law
+        from .sensors import refuse_native
+
+        refuse_native(controller)  # a sensed law: say so, not "no native law"
+        native_law(controller, 1, 1e-3)  # raises, naming the laws that have a native form
+    return engine
+
+
+def _threads(nthread: int | None) -> int | None:
+    """None (all cores) or an integer >= 0 (0: all cores, as `mujoco.batch.Batch`)."""
+    if nthread is None:
+        return None
+    from .validate import integer_at_least
+
+    return integer_at_least(nthread, 0, "nthread") or None
+
+
+def run(controller: Controller, config: RunConfig | None = None, vehicle: VehicleParams | None = None, *,
+        record: bool = True, progress: bool | None = None, road: RoadProfile | None = None,
+        sink: Callable[[Block], None] | None = None, engine: str | None = None) -> Rollout:
+    """One quarter-car rollout (``vehicle`` None: the default vehicle; ``VehicleParams()`` is the
+    paper's model as printed). ``road`` overrides the profile drawn from ``config.seed``;
+    ``sink`` gets every `Block` of steps as the run goes; ``record`` keeps the whole log
+    (`Rollout.log`). ``progress``: True/False forces the bar on stderr on/off, None shows it for
+    long runs. ``engine``: see `choose`."""
+    from .validate import rollout_arguments
+
+    config = config or RunConfig()
+    vehicle = vehicle or default_vehicle()
+    rollout_arguments(controller, config, vehicle)
+    if choose(controller, engine) == "native":
+        from . import native
+
+        return native.run(controller, config, vehicle, record=record, road=road, sink=sink, progress=progress)
+    from . import rollout
+
+    return rollout.run(controller, config, vehicle, record=record, progress=progress, road=road, sink=sink)
+
+
+def run_batch(controller: Controller, config: RunConfig | None = None, vehicle: VehicleParams | None = None, *,
+              seeds: Sequence[int] | None = None, nsim: int | None = None, nthread: int | None = None,
+              record: bool = False, progress: bool | None = None, sink: Callable[[Block], None] | None = None,
+              engine: str | None = None) -> Rollout:
+    """Many quarter-car rollouts at once: simulation i drives on the road of ``seeds[i]`` (equal
+    seeds share one profile: common random roads; ``seeds`` None: ``nsim`` simulations on
+    ``config.seed``). Controller options may be arrays of length nsim (a population). Simulation i
+    equals `run` with that seed. ``nthread`` None or 0: all cores. Without ``record`` and ``sink``
+    the native engine sums the metrics inside the plugin (`regen_mj.native.run_batch`'s
+    ``plugin_sums``)."""
+    from . import validate
+
+    config = config or RunConfig()
+    vehicle = vehicle or default_vehicle()
+    validate.rollout_arguments(controller, config, vehicle)
+    threads = _threads(nthread)
+    validate.batch_seeds(seeds, nsim, config.seed)
+    if choose(controller, engine) == "native":
+        from . import native
+
+        return native.run_batch(controller, config, vehicle, seeds=seeds, nsim=nsim, nthread=threads,
+                                record=record, progress=progress, sink=sink,
+                                plugin_sums=not record and sink is None)
+    from . import rollout
+
+    return rollout.run_batch(controller, config, vehicle, seeds=seeds, nsim=nsim, nthread=threads or 0,
+                             record=record, progress=progress, sink=sink)
+
+
+def run_full_car(controller: Controller | None = None, config: RunConfig | None = None, params=None, *,
+                 coherence: str = "iso", scenario: str = "iso", road: TwoTrackRoad | None = None,
+                 rear_lag: float | None = None, record: bool = True, progress: bool | None = None,
+                 sink: Callable[[Block], None] | None = None, engine: str | None = None) -> Rollout:
+    """One full-car rollout (controller None: the passive dampers per axle; ``params`` None:
+    `regen_mj.full_car.default_full_car`); the arguments as
+    `regen_mj.full_car_rollout.run_full_car`, ``engine`` as `choose`."""
+    from .full_car import default_full_car
+    from .full_car_rollout import passive_controller
+
+    params = params or default_full_car()
+    controller = controller if controller is not None else passive_controller(params)
+    if choose(controller, engine) == "native":
+        from . import native
+
+        return native.run_full_car(controller, config, params, coherence=coherence, scenario=scenario, road=road,
+                                   rear_lag=rear_lag, record=record, progress=progress, sink=sink)
+    from . import full_car_rollout
+
+    return full_car_rollout.run_full_car(controller, config, params, coherence=coherence, scenario=scenario,
+                                         road=road, rear_lag=rear_lag, record=record, progress=progress, sink=sink)
+
+
+def run_full_car_batch(controller: Controller | None = None, config: RunConfig | None = None, params=None, *,
+                       seeds: Sequence[int] | None = None, nsim: int | None = None, nthread: int | None = None,
+                       coherence: str = "iso", scenario: str = "iso", rear_lag: float | None = None,
+                       record: bool = False, progress: bool | None = None, engine: str | None = None) -> Rollout:
+    """Many full-car rollouts at once (controller options arrays of 4 nsim, corner-major); the
+    arguments as `regen_mj.full_car_rollout.run_full_car_batch`, ``engine`` as `choose`."""
+    from .full_car import default_full_car
+    from .full_car_rollout import passive_controller
+
+    params = params or default_full_car()
+    controller = controller if controller is not None else passive_controller(params)
+    threads = _threads(nthread)
+    if choose(controller, engine) == "native":
+        from . import native
+
+        return native.run_full_car_batch(controller, config, params, seeds=seeds, nsim=nsim, nthread=threads,
+                                         coherence=coherence, scenario=scenario, rear_lag=rear_lag, record=record,
+                                         progress=progress)
+    from . import full_car_rollout
+
+    return full_car_rollout.run_full_car_batch(controller, config, params, seeds=seeds, nsim=nsim,
+                                               nthread=threads or 0, coherence=coherence, scenario=scenario,
+                                               rear_lag=rear_lag, record=record, progress=progress)

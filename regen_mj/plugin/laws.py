@@ -1,0 +1,54 @@
+"""How a controller runs inside the ELEMRD plugin: its law's name and operands.
+
+A shipped law owns its native form: it names the plugin law that computes the same desired force
+(``native_name``, the ``law`` config of ``regen_mj.elemrd`` in elemrd.c; None where it runs in
+Python only) and gives that law's operands for a population (``native_form(nsim, dt)``). The
+native engine (`regen_mj.native`) reads nothing else from a controller, so a new native law is
+one Python class (these two members) plus one C case. This module is the protocol's low end: it
+imports numpy only, so the controllers can use it without importing the engine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+NPARAM = 5  # law operands per simulation at the head of each ELEMRD plugin state (elemrd.c NPARAM)
+# The plugin's laws (elemrd.c law_by_name); "current" is the coil current written into ctrl by a
+# Python controller or a policy (the dm-control tasks).
+NATIVE_LAWS = ("constant", "passive", "skyhook", "groundhook", "hybrid", "lqr", "pid", "current")
+
+
+@dataclass(frozen=True)
+class NativeLaw:
+    """A controller as the plugin runs it: law name, operands (nsim, NPARAM), clipping rule
+    (``saturate``: clip the desired yield force to what 0..I_max gives, as `SemiActiveLayer`)."""
+
+    name: str
+    params: np.ndarray
+    saturate: bool
+
+    @classmethod
+    def of(cls, name: str, nsim: int, operands: Sequence[Any] = (), *, saturate: bool = True) -> NativeLaw:
+        """The law ``name`` with ``operands`` (each a scalar or an (nsim,) array, at most NPARAM)
+        broadcast into its (nsim, NPARAM) parameter block; the unused slots are 0."""
+        if name not in NATIVE_LAWS:
+            raise ValueError(f"native law {name!r}: accepted are {', '.join(NATIVE_LAWS)}")
+        if len(operands) > NPARAM:
+            raise ValueError(f"native law {name!r}: {len(operands)} operands, the plugin holds {NPARAM}")
+        params = np.zeros((nsim, NPARAM))
+        for k, value in enumerate(operands):
+            params[:, k] = np.broadcast_to(np.asarray(value, dtype=float).reshape(-1), (nsim,))
+        return cls(name=name, params=params, saturate=saturate)
+
+    def rows(self, start: int, stop: int) -> NativeLaw:
+        """The same law for simulations ``start:stop`` only (one corner of a corner-major block)."""
+        return NativeLaw(name=self.name, params=self.params[start:stop], saturate=self.saturate)
+
+
+def native_name(controller: Any) -> str | None:
+    """The plugin law ``controller`` runs as, or None (a Python-only law, an ideal active one, a
+    sensed or composite controller without a native form). Cheap: nothing is reset or solved."""
+    return getattr(controller, "native_name", None)
