@@ -126,11 +126,29 @@ def road_numeric(roads: Sequence[RoadProfile]) -> np.ndarray:
     return np.concatenate(([first.start, first.spacing, first.nx, len(roads)], heights.ravel()))
 
 
+def _sized_road_numeric(spec: mujoco.MjSpec, name: str, data: np.ndarray) -> None:
+    """Size the road numeric ``name`` for ``data`` with only its header written (MuJoCo pads the
+    rest with zeros); `_fill_road` writes the heights into the compiled model. A whole road through
+    the spec costs a Python float per sample (190 MB for a 3000 s run) and a second copy."""
+    numeric = next(n for n in spec.numerics if n.name == name)
+    numeric.data = data[:4].tolist()
+    numeric.size = len(data)
+
+
+def _fill_road(model: mujoco.MjModel, name: str, data: np.ndarray) -> None:
+    """Write the road field ``data`` (`road_numeric`) into the compiled model's numeric ``name``."""
+    index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, name)
+    adr = model.numeric_adr[index]
+    model.numeric_data[adr:adr + len(data)] = data
+
+
 def build_native_quarter_car(vehicle: VehicleParams, roads: Sequence[RoadProfile], speed: float,
                              timestep: float, law: str = "current", saturate: bool = True,
-                             metric_start_step: int = 0) -> QuarterCarModel:
-    """The quarter car with both plugins configured: ``law``, the roads (heightfield: the first),
-    and the first step the plugin's running metric sums count (the warm-up)."""
+                             metric_start_step: int = 0, *, show_road: bool = True) -> QuarterCarModel:
+    """The quarter car with both plugins configured: ``law``, the roads, and the first step the
+    plugin's running metric sums count (the warm-up). ``show_road``: the heightfield draws the
+    first road (a viewer, a log, a task's render); False draws a flat stand-in (the physics reads
+    the numeric, never the heightfield) and saves its memory on long runs."""
     if law not in ("current",) + NATIVE_LAWS:
         raise ParameterError(f"law {law!r}: accepted are current, {', '.join(NATIVE_LAWS)}")
     data = road_numeric(roads)
@@ -141,11 +159,12 @@ def build_native_quarter_car(vehicle: VehicleParams, roads: Sequence[RoadProfile
                              metric_start_step=str(int(metric_start_step)), **_summed_metric_config(vehicle, timestep))
         tire = next(p for p in spec.plugins if p.name == "tire")
         tire.config = dict(tire.config, speed=repr(float(speed)), road=ROAD_NUMERIC)
-        numeric = next(n for n in spec.numerics if n.name == ROAD_NUMERIC)
-        numeric.data = data.tolist()
-        numeric.size = len(data)
+        _sized_road_numeric(spec, ROAD_NUMERIC, data)
 
-    return build_quarter_car(vehicle, road=roads[0], timestep=timestep, engine="native", edit=edit)
+    qcm = build_quarter_car(vehicle, road=roads[0] if show_road else None, timestep=timestep, engine="native",
+                            edit=edit)
+    _fill_road(qcm.model, ROAD_NUMERIC, data)
+    return qcm
 
 
 def _summed_metric_config(vehicle: VehicleParams, timestep: float) -> dict[str, str]:
@@ -185,12 +204,12 @@ def build_native_full_car(params: FullCarParams, roads: Sequence[tuple[RoadProfi
             tire = next(p for p in spec.plugins if p.name == f"{corner}_tire")
             tire.config = dict(tire.config, speed=repr(float(speed)),
                                offset=repr(float(lag if corner[0] == "f" else 0.0)))
-        numeric = next(n for n in spec.numerics if n.name == FULL_CAR_ROAD)
-        numeric.data = data.tolist()
-        numeric.size = len(data)
+        _sized_road_numeric(spec, FULL_CAR_ROAD, data)
 
-    return build_full_car(params, left=roads[0][0], right=roads[0][1], timestep=timestep, engine="native",
-                          edit=edit)
+    fcm = build_full_car(params, left=roads[0][0], right=roads[0][1], timestep=timestep, engine="native",
+                         edit=edit)
+    _fill_road(fcm.model, FULL_CAR_ROAD, data)
+    return fcm
 
 
 _FULLPHYSICS_PARTS = ("mjSTATE_TIME", "mjSTATE_QPOS", "mjSTATE_QVEL", "mjSTATE_ACT", "mjSTATE_HISTORY",
@@ -628,7 +647,7 @@ def run(controller: Controller, config: RunConfig | None = None, vehicle: Vehicl
         profile = profile.profile()
     law = native_law(controller, 1, config.dt)
     qcm = build_native_quarter_car(vehicle, [profile], config.speed, config.dt, law.name, law.saturate,
-                                   config.first_metric_step)
+                                   config.first_metric_step, show_road=sink is not None)
     # No log and no sink: the metrics summed in the plugin (C), Python once a chunk (issue 11's
     # single-run speed); the numbers equal the recorded path's to about 1e-13 (docs/native.md).
     return _simulate(qcm, controller, config, [profile], np.zeros(1, dtype=np.int64), [config.seed],
@@ -658,7 +677,7 @@ def run_batch(controller: Controller, config: RunConfig | None = None,
     roads = [make_road(config, seed) for seed in unique]
     law = native_law(controller, len(seeds), config.dt)
     qcm = build_native_quarter_car(vehicle, roads, config.speed, config.dt, law.name, law.saturate,
-                                   config.first_metric_step)
+                                   config.first_metric_step, show_road=sink is not None)
     return _simulate(qcm, controller, config, roads, road_index, seeds, record, nthread, sink, progress=progress,
                      sums_only=plugin_sums)
 

@@ -225,3 +225,17 @@ def test_a_new_native_law_is_one_python_class():
     ours = engine.run(BodyDamper(vehicle, 1800.0), config, vehicle, record=False).metrics_of()
     skyhook = engine.run(Skyhook(vehicle, c_sky=1800.0), config, vehicle, record=False).metrics_of()
     assert ours == skyhook
+
+
+def test_native_model_holds_the_road_once():
+    """Catches the road going into the native model through the spec as Python floats (190 MB for
+    a 3000 s run) or a heightfield drawn where nothing shows it: the numeric equals
+    `road_numeric` exactly, and without ``show_road`` the heightfield is the small flat stand-in."""
+    vehicle = default_vehicle()
+    config = RunConfig(duration=20.0)
+    road = rollout.make_road(config)
+    shown = native.build_native_quarter_car(vehicle, [road], config.speed, config.dt, "passive")
+    hidden = native.build_native_quarter_car(vehicle, [road], config.speed, config.dt, "passive", show_road=False)
+    for qcm in (shown, hidden):
+        assert np.array_equal(qcm.model.numeric_data, native.road_numeric([road]))
+    assert hidden.model.hfield_data.size < 1000 < shown.model.hfield_data.size
