@@ -40,6 +40,7 @@ from .full_car_rollout import FullCarCorners
 from .metrics import REGIME_KEYS, MetricAccumulator
 from .model import QuarterCarModel, build_quarter_car
 from .params import ParameterError, VehicleParams, default_vehicle
+from .plugin import layout
 from .plugin.laws import NATIVE_LAWS, NPARAM, NativeLaw, native_name
 from .road import RoadProfile, RoadStream
 from .road_tracks import TwoTrackRoad
@@ -50,39 +51,41 @@ from .stability import WARNING_TEXT, quiet_mujoco_log
 from .strut import StrutDrive
 from .validate import batch_seeds
 
-# Offsets in one ELEMRD actuator's plugin state (elemrd.c): parameters, then the committed
-# states, then the pending copy of step n's states.
-STATE_COMMAND, STATE_COIL, STATE_YIELD, STATE_GENERATOR, STATE_INTEGRAL, STATE_ACCEL = range(NPARAM, NPARAM + 6)
-STATE_SUM = NPARAM + 6 + 5 + 9  # the running metric sums (elemrd.c S_SUM), after the step signals
+# Offsets in one ELEMRD actuator's plugin state, and the self-powered loop's block after the
+# NSTATE block of an instance's one actuator (only with [elemrd.energy]): read from the compiled
+# plugin's own table (`regen_mj.plugin.layout`, elemrd.c kLayout), never typed here.
+_L = layout()
+STATE_COMMAND, STATE_COIL, STATE_YIELD = _L["S_COMMAND"], _L["S_COIL"], _L["S_YIELD"]
+STATE_GENERATOR, STATE_INTEGRAL, STATE_ACCEL = _L["S_GENERATOR"], _L["S_INTEGRAL"], _L["S_ACCEL"]
+# step n's Kt (zs - x - zr), x and i^2 Ra
+STATE_STEP_DTL, STATE_STEP_SWS, STATE_STEP_PLOAD = _L["S_STEP_DTL"], _L["S_STEP_SWS"], _L["S_STEP_PLOAD"]
+STATE_SUM = _L["S_SUM"]  # the running metric sums, in this order:
 SUMS = ("n", "sma2", "dtl2", "sws2", "pdis", "pgen", "pgen2", "preg", "preg2", "fa2", "fe2", "pcoil",
         "peak_sws", "peak_pgen", "peak_preg")
-STATE_BODY_ACCEL = STATE_SUM + len(SUMS)  # qacc of each body joint in the last step (elemrd.c S_BODY_ACCEL)
-STATE_HYSTERESIS = STATE_BODY_ACCEL + 3  # the Bouc-Wen w (elemrd.c S_HYSTERESIS), after the body accelerations
-STATE_WK = STATE_HYSTERESIS + 2  # the Wk filter's state, 2 a section (elemrd.c S_WK), after the pending w
-WK_SECTIONS = 4  # at most (elemrd.c MAXWK; comfort.wk_sos has 4)
-STATE_WK_SUM2 = STATE_WK + 2 * WK_SECTIONS  # sum a_w^2, sum a_w^4, max |a_w| over the counted steps
-STATE_COUNTS = STATE_WK_SUM2 + 3  # counted steps over the stroke limit, lifted off, saturated (elemrd.c S_COUNT_SWS)
-STATE_STEP_DTL, STATE_STEP_SWS, STATE_STEP_PLOAD = NPARAM + 12, NPARAM + 13, NPARAM + 16  # step n's
-# Kt (zs - x - zr), x and i^2 Ra (elemrd.c S_STEP_DTL, S_STEP_SWS, S_STEP_PLOAD)
+if _L["S_PEAK_PLOAD"] - STATE_SUM + 1 != len(SUMS):  # a sum added in C without its name here
+    raise ImportError(f"regen_mj plugin: {_L['S_PEAK_PLOAD'] - STATE_SUM + 1} running sums, native.SUMS names "
+                      f"{len(SUMS)}; reinstall regen-mj (pip install --force-reinstall .)")
+STATE_BODY_ACCEL = _L["S_BODY_ACCEL"]  # qacc of each body joint in the last step
+STATE_HYSTERESIS = _L["S_HYSTERESIS"]  # the Bouc-Wen w
+STATE_WK = _L["S_WK"]  # the Wk filter's state, 2 a section
+WK_SECTIONS = _L["MAXWK"]  # at most (comfort.wk_sos has 4)
+STATE_WK_SUM2 = _L["S_WK_SUM2"]  # sum a_w^2, sum a_w^4, max |a_w| over the counted steps
+STATE_COUNTS = _L["S_COUNT_SWS"]  # counted steps over the stroke limit, lifted off, saturated
 # Steps an `mj_step` call without a log (plugin sums) covers at most: long, because every return
 # to Python costs about 0.13 ms (measured: 64 simulations one call each against one rollout call
 # of all 64), short enough for the bar and Ctrl-C (65 536 steps: about 0.15 s on a free core).
 SEGMENT_STEPS = 256 * BLOCK_STEPS
-NSTATE = STATE_COUNTS + 3  # one ELEMRD actuator's states without the self-powered loop (elemrd.c NSTATE)
-# The self-powered loop's states (elemrd.c E_*; only with [elemrd.energy]), after the NSTATE
-# block of an instance's one actuator: committed winding current, store energy, its Kahan carry and
-# the last step's demand-met flag, their pending copies, step n's `energy.TERMS` and `energy.SIGNALS`,
-# the terms' compensated sums and carries, the states before the first counted step, a flag that
-# one was counted, and the lowest store voltage.
+NSTATE = _L["NSTATE"]  # one ELEMRD actuator's states without the self-powered loop
+# The self-powered loop (after NSTATE): committed winding current, store energy, its Kahan carry
+# and the last step's demand-met flag, their pending copies, step n's `energy.TERMS` and
+# `energy.SIGNALS`, the terms' compensated sums and carries, the states before the first counted
+# step, a flag that one was counted, and the lowest store voltage.
 STATE_ENERGY = NSTATE
-ENERGY_WINDING, ENERGY_STORE, ENERGY_CARRY, ENERGY_MET = range(4)
-ENERGY_TERMS = 8
-ENERGY_SIGNALS = ENERGY_TERMS + 12
-ENERGY_SUMS = ENERGY_SIGNALS + 8
-ENERGY_START = ENERGY_SUMS + 2 * 12  # after the sums' carries
-ENERGY_STARTED = ENERGY_START + 4
-ENERGY_STORE_LOW = ENERGY_STARTED + 1
-NENERGY = ENERGY_STORE_LOW + 1
+ENERGY_WINDING, ENERGY_STORE, ENERGY_CARRY, ENERGY_MET = _L["E_WINDING"], _L["E_STORE"], _L["E_CARRY"], _L["E_MET"]
+ENERGY_TERMS, ENERGY_SIGNALS, ENERGY_SUMS = _L["E_TERM"], _L["E_SIGNAL"], _L["E_SUM"]
+ENERGY_START, ENERGY_STARTED, ENERGY_STORE_LOW = _L["E_START"], _L["E_STARTED"], _L["E_STORE_LOW"]
+NENERGY = _L["NENERGY"]
+ENERGY_NTERM, ENERGY_NSIGNAL = _L["NTERM"], _L["NSIGNAL"]  # len(energy.TERMS), len(energy.SIGNALS)
 ROAD_NUMERIC = "road_profile"
 CHUNK_STEPS = 16 * BLOCK_STEPS  # steps per rollout call (bounded memory on long runs)
 CHUNK_BYTES = 2**26  # and at most this much recorded state per call [bytes] (large batches, the full car)
@@ -149,8 +152,8 @@ def build_native_quarter_car(vehicle: VehicleParams, roads: Sequence[RoadProfile
     plugin's running metric sums count (the warm-up). ``show_road``: the heightfield draws the
     first road (a viewer, a log, a task's render); False draws a flat stand-in (the physics reads
     the numeric, never the heightfield) and saves its memory on long runs."""
-    if law not in ("current",) + NATIVE_LAWS:
-        raise ParameterError(f"law {law!r}: accepted are current, {', '.join(NATIVE_LAWS)}")
+    if law not in NATIVE_LAWS:
+        raise ParameterError(f"law {law!r}: accepted are {', '.join(NATIVE_LAWS)}")
     data = road_numeric(roads)
 
     def edit(spec: mujoco.MjSpec) -> None:
@@ -191,8 +194,8 @@ def build_native_full_car(params: FullCarParams, roads: Sequence[tuple[RoadProfi
     from .full_car import ROAD_NUMERIC as FULL_CAR_ROAD
 
     for law in laws:
-        if law.name not in ("current",) + NATIVE_LAWS:  # "current": ctrl is the coil current (the tasks)
-            raise ParameterError(f"law {law.name!r}: accepted are current, {', '.join(NATIVE_LAWS)}")
+        if law.name not in NATIVE_LAWS:  # "current": ctrl is the coil current (the tasks)
+            raise ParameterError(f"law {law.name!r}: accepted are {', '.join(NATIVE_LAWS)}")
     lag = params.body.wheelbase if rear_lag is None else float(rear_lag)
     data = road_numeric([track for road in roads for track in road])  # road r: left 2r, right 2r + 1
 
@@ -350,7 +353,7 @@ def _energy_accounts(corners: Corners, layout: _Layout, final: np.ndarray, confi
     started = bool(block[0, ENERGY_STARTED])
     chain = EnergyChain(corners.strut_vehicle.elemrd, nc * nsim, config.dt)
     chain.restore(store_energy=block[:, ENERGY_STORE], store_carry=block[:, ENERGY_CARRY],
-                  winding_current=block[:, ENERGY_WINDING], sums=block[:, ENERGY_SUMS:ENERGY_SUMS + 12].T,
+                  winding_current=block[:, ENERGY_WINDING], sums=block[:, ENERGY_SUMS:ENERGY_SUMS + ENERGY_NTERM].T,
                   start=tuple(block[:, ENERGY_START + k] for k in range(4)) if started else None,
                   store_low=block[:, ENERGY_STORE_LOW] if started else None, coil_end=coil if started else None,
                   steps=config.nsteps, account_start=config.first_metric_step)
@@ -590,10 +593,17 @@ def _step_all(corners: Corners, layout: _Layout, state: np.ndarray, nsteps: int,
         # This thread is worker 0 (it also moves the bar); the others are Python threads.
         threads = [threading.Thread(target=work, args=(w,), daemon=True, name=f"regen_mj-native-{w}")
                    for w in range(1, min(nthread, nsim))]
-        with blocked():  # every started worker is joined below (regen_mj/interrupts.py)
-            for t in threads:
-                t.start()
+        started: list[threading.Thread] = []
         try:
+            # Held while the workers start (an interruption inside Thread.start left one that
+            # nothing joined); one that arrived meanwhile raises as the block ends, which is inside
+            # this try, so every started worker is joined below before the interruption goes on
+            # (raised outside it, the exiting interpreter crashed under a worker still in mj_step:
+            # SIGSEGV after "regen-mj: terminated", CI's sweep kill test).
+            with blocked():
+                for t in threads:
+                    t.start()
+                    started.append(t)
             work(0, report)
             for t in threads:
                 while t.is_alive():  # joined in short waits: Ctrl-C reaches this thread
@@ -601,7 +611,7 @@ def _step_all(corners: Corners, layout: _Layout, state: np.ndarray, nsteps: int,
                     report()
         finally:
             stop.set()  # Ctrl-C or an error: the workers stop after their current call
-            for t in threads:
+            for t in started:
                 t.join()
         report()
     if failures:

@@ -47,3 +47,27 @@ def test_handled_restores_the_previous_handlers():
     with interrupts.handled():
         assert signal.getsignal(signal.SIGTERM) is interrupts._on_signal
     assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
+
+
+def test_an_interruption_held_while_workers_start_still_joins_them(monkeypatch):
+    """Catches the native batch's workers left stepping MuJoCo when the interruption held during
+    `Thread.start` (`interrupts.blocked`) is delivered as the block ends: it must raise inside the
+    try that joins the workers (raised outside it, the exiting interpreter crashed under a worker
+    still in mj_step: SIGSEGV after "regen-mj: terminated", seen in CI's sweep kill test)."""
+    import contextlib
+    import threading
+
+    from regen_mj import native
+    from regen_mj.controllers import PassiveDamper
+    from regen_mj.rollout import RunConfig
+
+    @contextlib.contextmanager
+    def delivered_on_exit():
+        yield
+        raise interrupts.Terminated()  # what the pending SIGTERM does when the mask is restored
+
+    monkeypatch.setattr(native, "blocked", delivered_on_exit)
+    with pytest.raises(interrupts.Terminated):
+        native.run_batch(PassiveDamper(1500.0), RunConfig(duration=20.0), seeds=[0, 1, 2, 3], nthread=2,
+                         plugin_sums=True)
+    assert not [t for t in threading.enumerate() if t.name.startswith("regen_mj-native-")]

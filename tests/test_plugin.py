@@ -389,3 +389,23 @@ def test_corner_file_declares_a_working_elemrd():
                                                                       rel=1e-12)
     full = build_full_car().model
     assert full.nplugin == 0 and np.all(full.actuator_plugin == -1)
+
+
+def test_the_python_side_reads_the_plugins_own_layout():
+    """Catches a state offset typed twice drifting from elemrd.c: the compiled plugin's state size
+    per ELEMRD is the exported NSTATE (plus NENERGY with the self-powered loop), the energy block's
+    term and signal counts are energy.py's, and the laws Python accepts are the ones C parses."""
+    from regen_mj import energy
+    from regen_mj.params import load_vehicle
+    from regen_mj.plugin import law_names, layout
+    from regen_mj.plugin.laws import NATIVE_LAWS, NPARAM
+
+    table = layout()
+    assert len(energy.TERMS) == table["NTERM"] and len(energy.SIGNALS) == table["NSIGNAL"]
+    assert NATIVE_LAWS == law_names() and len(NATIVE_LAWS) == table["NLAW"] and NPARAM == table["NPARAM"]
+    road = rollout.make_road(rollout.RunConfig(duration=2.0))
+    for vehicle, size in ((default_vehicle(), native.NSTATE), (load_vehicle("self-powered"), native.NSTATE + native.NENERGY)):
+        model = native.build_native_quarter_car(vehicle, [road], 20.0, 5e-4, "passive").model
+        elemrd = next(i for i in range(model.nplugin) if model.plugin_statenum[i] not in (0,) and
+                      mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_PLUGIN, i) == "elemrd")
+        assert model.plugin_statenum[elemrd] == size

@@ -8,6 +8,7 @@ with ``mujoco.mj_loadPluginLibrary`` once per process.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import mujoco
@@ -69,3 +70,32 @@ def load() -> str:
     mujoco.mj_loadPluginLibrary(path)
     _loaded = path
     return path
+
+
+@functools.cache
+def layout() -> dict[str, int]:
+    """The ELEMRD plugin's state layout as the compiled library defines it (elemrd.c's table
+    ``kLayout``): each name (``S_COIL``, ``NSTATE``, ``E_STORE``, ...) -> its offset or size.
+    Every offset the Python side uses is read from here, so none is typed twice."""
+    import ctypes
+
+    lib = ctypes.CDLL(plugin_library())
+    lib.regen_mj_plugin_layout_name.restype = ctypes.c_char_p
+    lib.regen_mj_plugin_layout_name.argtypes = [ctypes.c_int]
+    lib.regen_mj_plugin_layout_value.argtypes = [ctypes.c_int]
+    entries = {lib.regen_mj_plugin_layout_name(i).decode(): int(lib.regen_mj_plugin_layout_value(i))
+               for i in range(lib.regen_mj_plugin_layout_size())}
+    lib.regen_mj_plugin_law_name.restype = ctypes.c_char_p
+    lib.regen_mj_plugin_law_name.argtypes = [ctypes.c_int]
+    _laws.extend(lib.regen_mj_plugin_law_name(i).decode() for i in range(entries["NLAW"]))
+    return entries
+
+
+_laws: list[str] = []
+
+
+def law_names() -> tuple[str, ...]:
+    """The plugin's laws (its config ``law``), in elemrd.c's order: "current" (ctrl is the coil
+    current) first, then the shipped laws."""
+    layout()
+    return tuple(_laws)

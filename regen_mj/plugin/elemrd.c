@@ -34,7 +34,10 @@ const char* regen_mj_plugin_mujoco_version(void) { return REGEN_MJ_MUJOCO_VERSIO
 
 //---------------------------------- state layout (per ELEMRD actuator) ----------------------------
 
-#define NPARAM 5  // per-simulation law parameters (see law_parameters in regen_mj/native.py)
+#define NPARAM 5   // per-simulation law parameters (regen_mj/plugin/laws.py NativeLaw)
+#define MAXBODY 3  // body joints a body point combines (the full car: heave, pitch, roll)
+#define NPENDING 5 // the committed states S_COMMAND..S_INTEGRAL, copied before commit
+#define MAXWK 4    // Wk second-order sections (S_WK holds 2 MAXWK numbers)
 enum {
   S_PARAM = 0,            // [0, NPARAM): the law's parameters, set by reset from config "params"
   S_COMMAND = NPARAM,     // I_cmd,n: commanded coil current, clipped to [0, I_max] [A]
@@ -44,7 +47,7 @@ enum {
   S_INTEGRAL,             // z_I,n: the PID's leaky integral of the body velocity [m]
   S_ACCEL,                // body acceleration zs'' of the last step (qacc) [m/s^2]
   S_PENDING,              // [S_PENDING, +NPENDING): step n's S_COMMAND..S_INTEGRAL before commit
-  S_STEP = S_PENDING + 5, // step n's metric signals, added to the sums by advance:
+  S_STEP = S_PENDING + NPENDING, // step n's metric signals, added to the sums by advance:
   S_STEP_ACTIVE = S_STEP, //   1 if step n counts (n >= metric_start_step)
   S_STEP_DTL,             //   Kt (zs - x - zr) [N]
   S_STEP_SWS,             //   x [m]
@@ -60,11 +63,11 @@ enum {
   S_SUM_PLOAD2, S_SUM_FA2, S_SUM_FE2, S_SUM_PCOIL,
   S_PEAK_SWS, S_PEAK_PGEN, S_PEAK_PLOAD,  // max |x|, max e i, max i^2 Ra (from 0)
   S_BODY_ACCEL,           // [S_BODY_ACCEL, +MAXBODY): qacc of each body joint in the last step
-  S_HYSTERESIS = S_BODY_ACCEL + 3,  // w_n: Bouc-Wen state of the MR law (mr_model "bouc-wen"; else 0) [-]
+  S_HYSTERESIS = S_BODY_ACCEL + MAXBODY,  // w_n: Bouc-Wen state of the MR law (mr_model "bouc-wen"; else 0) [-]
   S_PENDING_HYSTERESIS,   // step n's w before commit
   S_WK,                   // [S_WK, +2 MAXWK): the ISO 2631-1 Wk filter's state, section by section
                           //   (scipy.signal.sosfilt's zi), run on the body acceleration from step 0
-  S_WK_SUM2 = S_WK + 2 * 4,  // over the counted steps: sum a_w^2, sum a_w^4, max |a_w| (comfort.py)
+  S_WK_SUM2 = S_WK + 2 * MAXWK,  // over the counted steps: sum a_w^2, sum a_w^4, max |a_w| (comfort.py)
   S_WK_SUM4,
   S_WK_PEAK,
   S_COUNT_SWS,            // counted steps with |x| > stroke_limit (metrics.py's regime fractions),
@@ -72,9 +75,6 @@ enum {
   S_COUNT_SAT,            //   with |actuator force| >= the actuator's forcerange (MuJoCo clamps there)
   NSTATE
 };
-#define MAXBODY 3  // body joints a body point combines (the full car: heave, pitch, roll)
-#define NPENDING 5
-#define MAXWK 4    // Wk second-order sections (S_WK holds 2 MAXWK numbers)
 
 // The self-powered loop's states (regen_mj/energy.py EnergyChain; only with config store_capacitance):
 // NENERGY numbers per actuator, after the NSTATE blocks of all the instance's actuators, so a
@@ -106,6 +106,33 @@ typedef enum {
 static const char* kLawNames[] = {"current", "constant", "passive", "skyhook", "groundhook", "hybrid",
                                   "lqr", "pid"};
 #define NLAW 8
+
+//---------------------------------- the layout, exported ----------------------------------------
+// regen_mj reads every state offset and size from this table at import (regen_mj.plugin.layout),
+// so no offset is typed twice; a name Python asks for that is not here fails at import.
+typedef struct { const char* name; int value; } LayoutEntry;
+#define ENTRY(x) {#x, x}
+static const LayoutEntry kLayout[] = {
+  ENTRY(NPARAM), ENTRY(S_PARAM), ENTRY(S_COMMAND), ENTRY(S_COIL), ENTRY(S_YIELD), ENTRY(S_GENERATOR),
+  ENTRY(S_INTEGRAL), ENTRY(S_ACCEL), ENTRY(S_PENDING), ENTRY(NPENDING), ENTRY(S_STEP), ENTRY(S_STEP_ACTIVE),
+  ENTRY(S_STEP_DTL), ENTRY(S_STEP_SWS), ENTRY(S_STEP_PDIS), ENTRY(S_STEP_PGEN), ENTRY(S_STEP_PLOAD),
+  ENTRY(S_STEP_FA), ENTRY(S_STEP_FE), ENTRY(S_STEP_PCOIL), ENTRY(S_SUM), ENTRY(S_SUM_N), ENTRY(S_SUM_SMA2),
+  ENTRY(S_SUM_DTL2), ENTRY(S_SUM_SWS2), ENTRY(S_SUM_PDIS), ENTRY(S_SUM_PGEN), ENTRY(S_SUM_PGEN2),
+  ENTRY(S_SUM_PLOAD), ENTRY(S_SUM_PLOAD2), ENTRY(S_SUM_FA2), ENTRY(S_SUM_FE2), ENTRY(S_SUM_PCOIL),
+  ENTRY(S_PEAK_SWS), ENTRY(S_PEAK_PGEN), ENTRY(S_PEAK_PLOAD), ENTRY(S_BODY_ACCEL), ENTRY(MAXBODY),
+  ENTRY(S_HYSTERESIS), ENTRY(S_PENDING_HYSTERESIS), ENTRY(S_WK), ENTRY(MAXWK), ENTRY(S_WK_SUM2),
+  ENTRY(S_WK_SUM4), ENTRY(S_WK_PEAK), ENTRY(S_COUNT_SWS), ENTRY(S_COUNT_LIFT), ENTRY(S_COUNT_SAT),
+  ENTRY(NSTATE), ENTRY(NTERM), ENTRY(NSIGNAL), ENTRY(E_WINDING), ENTRY(E_STORE), ENTRY(E_CARRY),
+  ENTRY(E_MET), ENTRY(E_PENDING), ENTRY(E_TERM), ENTRY(E_SIGNAL), ENTRY(E_SUM), ENTRY(E_SUM_CARRY),
+  ENTRY(E_START), ENTRY(E_STARTED), ENTRY(E_STORE_LOW), ENTRY(NENERGY), ENTRY(NLAW),
+};
+#undef ENTRY
+
+// The number of layout entries; entry i's name and value; law i's name (the config "law").
+int regen_mj_plugin_layout_size(void) { return (int)(sizeof(kLayout) / sizeof(kLayout[0])); }
+const char* regen_mj_plugin_layout_name(int i) { return kLayout[i].name; }
+int regen_mj_plugin_layout_value(int i) { return kLayout[i].value; }
+const char* regen_mj_plugin_law_name(int i) { return kLawNames[i]; }
 
 //---------------------------------- helpers --------------------------------------------------------
 

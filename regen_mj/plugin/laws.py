@@ -5,7 +5,7 @@ A shipped law owns its native form: it names the plugin law that computes the sa
 Python only) and gives that law's operands for a population (``native_form(nsim, dt)``). The
 native engine (`regen_mj.native`) reads nothing else from a controller, so a new native law is
 one Python class (these two members) plus one C case. This module is the protocol's low end: it
-imports numpy only, so the controllers can use it without importing the engine.
+imports numpy and the plugin's own layout table, so the controllers use it without the engine.
 """
 
 from __future__ import annotations
@@ -15,10 +15,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-NPARAM = 5  # law operands per simulation at the head of each ELEMRD plugin state (elemrd.c NPARAM)
-# The plugin's laws (elemrd.c law_by_name); "current" is the coil current written into ctrl by a
+from . import law_names, layout
+
+NPARAM = layout()["NPARAM"]  # law operands per simulation at the head of each ELEMRD plugin state
+# The plugin's laws (elemrd.c kLawNames); "current" is the coil current written into ctrl by a
 # Python controller or a policy (the dm-control tasks).
-NATIVE_LAWS = ("constant", "passive", "skyhook", "groundhook", "hybrid", "lqr", "pid", "current")
+NATIVE_LAWS = law_names()
 
 
 @dataclass(frozen=True)
