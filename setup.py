@@ -66,7 +66,10 @@ class BuildPyWithPlugin(build_py):
         target.mkdir(parents=True, exist_ok=True)
         output = target / LIBRARY_NAME
         command = [
-            *compiler.split(), "-O2", "-shared", "-fPIC", "-std=c11", "-D_GNU_SOURCE",
+            *compiler.split(), "-O2", "-shared", "-fPIC", "-std=c11", "-D_GNU_SOURCE", "-Wall", "-Wextra",
+            # Warnings fail the build in CI (.ci/run sets REGEN_MJ_WERROR=1), not on a user's
+            # machine, where a newer compiler's new warning must not stop pip install.
+            *(["-Werror"] if os.environ.get("REGEN_MJ_WERROR") == "1" else []),
             # The plugin must round like the numpy reference: no a*b+c contracted into one fma.
             "-ffp-contract=off", "-fno-fast-math",
             f'-DREGEN_MJ_MUJOCO_VERSION="{version}"',

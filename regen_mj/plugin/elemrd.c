@@ -631,7 +631,7 @@ static void energy_advance(mjtNum* en, int counted, double coil_before) {
 
 static Elemrd* elemrd_create(const mjModel* m, int instance) {
   Elemrd* e = (Elemrd*)calloc(1, sizeof(Elemrd));
-  double ra, r0, tau;
+  double ra, r0;
   int n;
 #define FAIL do { elemrd_free(e); return NULL; } while (0)
   if (read_number(m, instance, "c0", 0, 1, 0, &e->c0) || e->c0 < 0) {
@@ -1004,6 +1004,7 @@ static double road_at(const Elemrd* e, const mjData* d, double step) {
 }
 
 static void elemrd_compute(const mjModel* m, mjData* d, int instance, int capability) {
+  (void)capability;
   const Elemrd* e = (const Elemrd*)d->plugin_data[instance];
   mjtNum* state0 = d->plugin_state + m->plugin_stateadr[instance];
   // k = round(t / dt): the step (the road's timestep is the model's, road_height's k)
@@ -1179,6 +1180,8 @@ static void elemrd_destroy(mjData* d, int instance) {
 }
 
 static void elemrd_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data, int instance) {
+  (void)m;
+  (void)instance;
   elemrd_reset_state((const Elemrd*)plugin_data, plugin_state);
 }
 
@@ -1194,7 +1197,11 @@ typedef struct {
   int act[8];
 } Tire;
 
-static int tire_nstate(const mjModel* m, int instance) { return 1; }  // the road index
+static int tire_nstate(const mjModel* m, int instance) {  // the road index
+  (void)m;
+  (void)instance;
+  return 1;
+}
 
 static Tire* tire_create(const mjModel* m, int instance) {
   Tire* t = (Tire*)calloc(1, sizeof(Tire));
@@ -1226,6 +1233,7 @@ static Tire* tire_create(const mjModel* m, int instance) {
 }
 
 static void tire_compute(const mjModel* m, mjData* d, int instance, int capability) {
+  (void)capability;
   const Tire* t = (const Tire*)d->plugin_data[instance];
   double zr = road_height(&t->road, d, d->plugin_state[m->plugin_stateadr[instance]]);
   for (int a = 0; a < t->nact; a++) {
@@ -1257,6 +1265,9 @@ static void tire_destroy(mjData* d, int instance) {
 }
 
 static void tire_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data, int instance) {
+  (void)m;
+  (void)plugin_data;
+  (void)instance;
   plugin_state[0] = 0.0;
 }
 
