@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 from regen_mj.params import ParameterError, VehicleParams
-from regen_mj.tune import Parameter, SearchSpace
+from regen_mj.tune_space import Parameter, SearchSpace
 
 from .preview import MAX_HORIZON
 

@@ -37,11 +37,10 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
-import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -50,6 +49,7 @@ from .metrics import psi as psi_score
 from .params import GRAVITY, ParameterError, VehicleParams, default_vehicle
 from .rollout import RunConfig, run_batch
 from .serialize import jsonable
+from .tune_space import Factory, Parameter, SearchSpace  # noqa: F401  (Factory: re-exported, regen_mj.tune.Factory stays valid)
 
 OBJECTIVES = ("sma_rms", "dtl_rms")  # minimised [m/s^2], [N]
 CONSTRAINTS = ("sma_rms", "dtl_rms", "sws_peak")  # each <= its bound (see `limits`)
@@ -81,62 +81,6 @@ def constraint_keys(comfort: str = "unweighted") -> tuple[str, str, str]:
     return (comfort_key(comfort), "dtl_rms", "sws_peak")
 _PEAK = ("sws_peak", "power_generated_peak", "power_load_peak")
 _MEAN = ("sws_over_limit_fraction", "lift_off_fraction", "actuator_saturation_fraction")  # time fractions
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """One tuned parameter: its controller keyword, search bounds and scale."""
-
-    name: str  # keyword of the controller factory
-    low: float  # lower search bound (controller units)
-    high: float  # upper search bound
-    log: bool = True  # search log10(value) uniformly (weights spanning decades)
-    unit: str = ""
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
-            raise ParameterError(f"parameter {self.name}: bounds [{self.low}, {self.high}] must be finite, low < high")
-        if self.log and self.low <= 0:
-            raise ParameterError(f"parameter {self.name}: a log-scale bound must be > 0, got {self.low}")
-
-    def to_search(self, value: np.ndarray) -> np.ndarray:
-        return np.log10(value) if self.log else np.asarray(value, dtype=float)
-
-    def from_search(self, value: np.ndarray) -> np.ndarray:
-        return 10.0 ** np.asarray(value) if self.log else np.asarray(value, dtype=float)
-
-
-Factory = Callable[[Mapping[str, np.ndarray], VehicleParams], Controller]
-
-
-@dataclass(frozen=True)
-class SearchSpace:
-    """What is tuned: a registered controller (or a factory) and its parameters with bounds.
-
-    ``factory(values, vehicle)`` builds one controller for a whole batch from ``values``, a dict of
-    (nsim,) arrays, one entry per simulation; by default
-    ``make_controller(controller, vehicle=vehicle, **options, **values)``.
-    """
-
-    controller: str
-    parameters: tuple[Parameter, ...]
-    options: Mapping[str, Any] = field(default_factory=dict)
-    factory: Factory | None = None
-    note: str = ""  # why these bounds (written into the outputs)
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(p.name for p in self.parameters)
-
-    def build(self, values: Mapping[str, np.ndarray], vehicle: VehicleParams) -> Controller:
-        if self.factory is not None:
-            return self.factory(values, vehicle)
-        return make_controller(self.controller, vehicle=vehicle, **dict(self.options), **values)
-
-    def check(self, values: Mapping[str, float]) -> None:
-        for p in self.parameters:
-            if not (p.low <= values[p.name] <= p.high):
-                raise ParameterError(f"{p.name} = {values[p.name]!r}: search range is {p.low:g} to {p.high:g}")
 
 
 def _constant_current_factory(values: Mapping[str, np.ndarray], vehicle: VehicleParams) -> Controller:
