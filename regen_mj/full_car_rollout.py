@@ -29,9 +29,9 @@ from .full_car import CORNERS, FullCarModel, FullCarParams, build_full_car, chec
 from .errors import NotFoundError
 from .metrics import REGIME_KEYS, _per_sim_sum
 from .params import ParameterError, VehicleParams
-from .road import FunctionStream, RoadProfile, _sample_count
+from .road import ROAD_MARGIN, FunctionStream, RoadProfile, _sample_count
 from .road_tracks import TwoTrackRoad, generate_track_streams
-from .rollout import (ROAD_MARGIN, BatchStepper, Block, Corners, Rollout, RunConfig, SingleStepper, Stepper,
+from .rollout import (BatchStepper, Block, Corners, Rollout, RunConfig, SingleStepper, Stepper,
                       VehicleMetrics, road_heights, simulate)
 from .stability import strut_damping_rate
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 
 from .errors import ParameterError
+from .road import ROAD_MARGIN
 
 MAX_SIM_STEPS = 10**11
 """Most simulation-steps one command may take (simulations x steps): about 28 hours at 1 us a
@@ -74,15 +75,13 @@ def check_rollout(duration: float, dt: float, *, nsim: int = 1, nroads: int = 1,
     """Bound a rollout (or ``runs`` of them, as in tuning) of ``nsim`` simulations on ``nroads``
     roads: work within `MAX_SIM_STEPS`, memory within what is available. With ``speed`` [m/s]
     the road's samples (one a step, at spacing speed x dt) include the road generated past the
-    run's end (`regen_mj.rollout.ROAD_MARGIN` metres): at 1e-6 m/s that margin alone is 1e10
+    run's end (`regen_mj.road.ROAD_MARGIN` metres): at 1e-6 m/s that margin alone is 1e10
     samples, which ran out of memory instead of being refused."""
     steps = steps_of(duration, dt)
     options = f"duration {duration:g} s / dt {dt:g} s = {steps:.3g} steps" + (
         f" x {nsim} simulations" if nsim > 1 else "") + (f" x {runs:g} batches" if runs > 1 else "")
     road_samples = steps
     if speed is not None and speed > 0:
-        from .rollout import ROAD_MARGIN  # here: rollout imports this module
-
         margin = ROAD_MARGIN / (speed * dt)
         road_samples = steps + margin
         options += f"; speed {speed:g} m/s: the road's {ROAD_MARGIN:g} m past the end is {margin:.3g} samples"

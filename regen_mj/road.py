@@ -32,6 +32,7 @@ CLASS_NAMES = ("A", "B", "C", "D", "E", "F", "G", "H")
 REFERENCE_SPATIAL_FREQUENCY = 0.1  # n0 [1/m], ISO 8608
 GENERATORS = ("filtered", "spectral")
 CONVENTIONS = ("iso", "paper")
+ROAD_MARGIN = 5.0  # road a run generates beyond its end [m] (`regen_mj.rollout.make_road_stream`)
 
 
 @dataclass(frozen=True)

@@ -33,13 +33,13 @@ from .errors import SimulationError
 from .params import ParameterError, VehicleParams, default_vehicle
 from .metrics import MetricAccumulator
 from .comfort import ComfortAccumulator
-from .road import RoadProfile, RoadSpec, RoadStream, profile_samples, road_stream
+from .road import ROAD_MARGIN, RoadProfile, RoadSpec, RoadStream, profile_samples, road_stream
 from .stability import WarningWatch, describe_values, quiet_mujoco_log, strut_damping_rate
 from .strut import StrutDrive
+from . import validate
 
 BLOCK_STEPS = 256  # steps gathered before a reduction (small enough to stay in cache)
 PROGRESS_MIN_STEPS = 200_000  # show progress for runs at least this long (regen_mj.progress)
-ROAD_MARGIN = 5.0  # road generated beyond the end of the run [m]
 
 
 @dataclass(frozen=True)
@@ -115,6 +115,14 @@ def default_warmup(duration: float) -> float:
     """The warm-up a run gets when none is asked for [s]: 5 s, or half the run if that is shorter
     (a 3 s run keeps its last 1.5 s for the metrics). The output says which was used."""
     return min(DEFAULT_WARMUP, 0.5 * float(duration))
+
+
+def check_run_arguments(controller: Any, config: Any, vehicle: Any) -> None:
+    """The common arguments of `run` and `run_batch`: a controller, a `RunConfig`, a
+    `VehicleParams`, else a `ParameterError` naming the argument (`regen_mj.validate`'s wording)."""
+    validate.controller(controller)
+    validate.instance(config, RunConfig, "config")
+    validate.instance(vehicle, VehicleParams, "vehicle")
 
 
 def make_road_stream(config: RunConfig, seed: int | None = None) -> RoadStream:
@@ -835,9 +843,7 @@ def run(
     """
     config = config or RunConfig()
     vehicle = vehicle or default_vehicle()
-    from .validate import rollout_arguments
-
-    rollout_arguments(controller, config, vehicle)
+    check_run_arguments(controller, config, vehicle)
     profile = road if road is not None else make_road_stream(config)
     qcm = build_quarter_car(vehicle, road=_shown_road(profile, sink), timestep=config.dt)
     stepper = SingleStepper(qcm)
@@ -867,9 +873,7 @@ def run_batch(
     """
     config = config or RunConfig()
     vehicle = vehicle or default_vehicle()
-    from . import validate
-
-    validate.rollout_arguments(controller, config, vehicle)
+    check_run_arguments(controller, config, vehicle)
     validate.integer_at_least(nthread, 0, "nthread")
     seeds, unique, road_index = validate.batch_seeds(seeds, nsim, config.seed)  # [1.7] is no seed
     roads = [make_road_stream(config, seed) for seed in unique]

@@ -6,7 +6,7 @@ AttributeError deep inside, and never a silent conversion (``seeds=[1.7]`` is no
 from __future__ import annotations
 
 import numbers
-from typing import Any, Sequence
+from typing import Any
 
 from .errors import ParameterError
 
@@ -72,13 +72,3 @@ def controller(value: Any) -> None:
             and callable(getattr(value, "reset", None))):
         raise ParameterError(f"controller = {value!r}: accepted is a controller object (regen_mj.control."
                              "make_controller(name, ...) or a class with output, reset and __call__)")
-
-
-def rollout_arguments(ctrl: Any, config: Any, vehicle: Any, nsim_seeds: Sequence[int] | None = None) -> None:
-    """The common arguments of `regen_mj.rollout.run` and `run_batch`."""
-    from .params import VehicleParams
-    from .rollout import RunConfig
-
-    controller(ctrl)
-    instance(config, RunConfig, "config")
-    instance(vehicle, VehicleParams, "vehicle")

@@ -34,8 +34,8 @@ from ..analysis import road_input_power, stationary_rms
 from ..control import Observation, RoadAhead
 from ..model import QuarterCarModel, build_quarter_car, refill_road
 from ..params import ParameterError, VehicleParams, default_vehicle
-from ..road import RoadProfile, RoadSpec
-from ..rollout import ROAD_MARGIN, QuarterCarCorners, RunConfig, make_road
+from ..road import ROAD_MARGIN, RoadProfile, RoadSpec
+from ..rollout import QuarterCarCorners, RunConfig, make_road
 from ..strut import OUTPUTS
 from .corners import CornerPhysics
 from .native_steps import NativeCornerPhysics
