@@ -21,8 +21,9 @@ from __future__ import annotations
 import errno
 import os
 import stat
+import tomllib
 from pathlib import Path
-from typing import Iterable
+from typing import Any, Iterable
 
 from .errors import OutputError, ParameterError
 
@@ -55,6 +56,24 @@ def check_input_file(path: str | os.PathLike, what: str) -> Path:
     except OSError as exc:
         raise OutputError(f"{where} cannot be read: {exc.strerror}") from None
     return Path(path)
+
+
+def read_toml(path: str | Path, what: str = "parameter file") -> dict[str, Any]:
+    """The table of a TOML file; ParameterError naming ``what`` and the file if it cannot be read."""
+    where = f"{what} {str(path)!r}"
+    check_input_file(path, what)  # a FIFO would block the read forever; a folder is no file
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"{where} does not exist") from None
+    except IsADirectoryError:
+        raise ParameterError(f"{where} is a folder") from None
+    except OSError as exc:
+        raise ParameterError(f"{where} cannot be read: {exc.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"{where} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ParameterError(f"{where} is nested too deeply to be a {what}") from None
 
 
 def _probe(folder: Path, option: str, path: str | os.PathLike) -> None:

@@ -13,35 +13,16 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .errors import ParameterError  # re-exported: ``regen_mj.params.ParameterError`` stays valid
+from .files import read_toml  # re-exported: ``regen_mj.params.read_toml`` stays valid
+from .generator_table import GeneratorTable  # re-exported: ``regen_mj.params.GeneratorTable`` stays valid
 
 GRAVITY = 9.81
 """Gravitational acceleration [m/s^2], MuJoCo's default, used by the model and by the theory."""
-
-
-def read_toml(path: str | Path, what: str = "parameter file") -> dict[str, Any]:
-    """The table of a TOML file; ParameterError naming ``what`` and the file if it cannot be read."""
-    from .files import check_input_file
-
-    where = f"{what} {str(path)!r}"
-    check_input_file(path, what)  # a FIFO would block the read forever; a folder is no file
-    try:
-        return tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ParameterError(f"{where} does not exist") from None
-    except IsADirectoryError:
-        raise ParameterError(f"{where} is a folder") from None
-    except OSError as exc:
-        raise ParameterError(f"{where} cannot be read: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"{where} is not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ParameterError(f"{where} is nested too deeply to be a {what}") from None
 
 
 def _check_positive(obj: Any, *names: str) -> None:
@@ -143,50 +124,6 @@ class BenchRecord:
                 "BenchRecord.emf_amplitude and emf_rms: need exactly two points (the ke(x) shape "
                 f"has two parameters), got {len(self.emf_amplitude)} and {len(self.emf_rms)}"
             )
-
-
-@dataclass(frozen=True)
-class GeneratorTable:
-    """A generator's ke(x) and cogging F_c(x) sampled over the stroke, in suspension coordinates.
-
-    ``positions`` are suspension deflections x = zs - zt from static equilibrium [m], strictly
-    increasing, with x = 0 inside; ``back_emf`` is ke(x) [V s/m] (e = ke v) and ``cogging`` is
-    F_c(x) [N] along the ELEMRD law's sign (body gets -F, wheel +F). Between samples the law
-    interpolates linearly; beyond the ends it holds the end values (a clamped ke, a constant
-    cogging force: still a function of x alone, so still conservative). `VehicleParams` requires
-    the table to cover the stroke to the bump stop, +-``QuarterCarParams.stroke_limit``.
-    `regen_mj.generator.tables` converts an FEM result (mover coordinates) into one.
-    """
-
-    positions: tuple[float, ...]  # x [m], strictly increasing
-    back_emf: tuple[float, ...]  # ke(x) [V s/m]
-    cogging: tuple[float, ...]  # F_c(x) [N]
-    source: str = ""  # where the table came from (file, design), for the record
-
-    def __post_init__(self) -> None:
-        n = len(self.positions)
-        if n < 2 or len(self.back_emf) != n or len(self.cogging) != n:
-            raise ParameterError(
-                "GeneratorTable.positions, back_emf and cogging: need equal lengths >= 2, got "
-                f"{len(self.positions)}, {len(self.back_emf)} and {len(self.cogging)}"
-            )
-        for name in ("positions", "back_emf", "cogging"):
-            values = getattr(self, name)
-            bad = [v for v in values if not (isinstance(v, (int, float)) and not isinstance(v, bool)
-                                             and math.isfinite(v))]
-            if bad:
-                raise ParameterError(
-                    f"GeneratorTable.{name} holds {bad[0]!r}: accepted are finite numbers")
-        steps = [b - a for a, b in zip(self.positions, self.positions[1:])]
-        if min(steps) <= 0:
-            i = steps.index(min(steps))
-            raise ParameterError(
-                f"GeneratorTable.positions must be strictly increasing; {self.positions[i]!r} is "
-                f"followed by {self.positions[i + 1]!r}")
-        if not self.positions[0] < 0 < self.positions[-1]:
-            raise ParameterError(
-                f"GeneratorTable.positions span {self.positions[0]!r} to {self.positions[-1]!r} m: "
-                "accepted is a range with the static equilibrium x = 0 strictly inside")
 
 
 MR_MODELS = ("bingham", "bouc-wen")

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..params import BenchRecord, ElemrdParams, ParameterError
+from ..errors import ParameterError
+from ..params import BenchRecord, ElemrdParams
 from .fem import MeshSettings, PositionResult, solve_position
 from .geometry import DESIGN_STROKE, GeneratorGeometry, prototype_geometry
 from .materials import Materials

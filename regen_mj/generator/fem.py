@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import ParameterError
+from ..errors import ParameterError
 from .geometry import GeneratorGeometry
 from .materials import MU0, Materials
 

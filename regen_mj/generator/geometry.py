@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..params import ParameterError
+from ..errors import ParameterError
 
 DESIGN_STROKE = 0.080
 """Suspension stroke the generator must cover, +-40 mm (paper section 3.1) [m]."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import ParameterError
+from ..errors import ParameterError
 
 MU0 = 4e-7 * math.pi
 """Vacuum permeability [H/m] (the classical value; the 2019 SI value differs by 1e-10)."""

@@ -38,7 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from ..params import GeneratorTable, ParameterError, read_toml
+from ..errors import ParameterError
+from ..files import read_toml
+from ..generator_table import GeneratorTable
 from .geometry import geometry_toml
 
 FILE_KIND = "regen-mj generator"
@@ -65,10 +67,8 @@ def extended_positions(positions: np.ndarray, span: float = SUSPENSION_SPAN) -> 
 
 def restrict(char, half: float):
     """The `Characteristic` ``char`` at its positions with |x| <= half [m] (the design stroke)."""
-    from .characteristic import Characteristic
-
     keep = np.abs(char.positions) <= half + 1e-12
-    return Characteristic(**{f: (v if f == "polarity" else v[keep]) for f, v in char.to_arrays().items()})
+    return type(char)(**{f: (v if f == "polarity" else v[keep]) for f, v in char.to_arrays().items()})
 
 
 def detent_position(positions: np.ndarray, cogging: np.ndarray) -> float:
