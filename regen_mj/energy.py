@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from .corner_names import CORNERS
 from .params import ElemrdParams, EnergyParams
 
 # Per-step terms summed into the accounts, rows of `EnergyChain.terms` (nsim,) each [J].
@@ -371,8 +372,6 @@ def vehicle_accounts(chain: EnergyChain, ncorner: int, nsim: int, distance: floa
     accounts = chain.result(distance)
     if ncorner == 1:
         return accounts
-    from .full_car import CORNERS
-
     return corner_metrics(accounts, nsim, CORNERS)
 
 

@@ -31,13 +31,12 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from .model import ENGINES, _number, add_bump_stop, elemrd_config, lookup, model_path, plain_elemrd
+from .corner_names import CORNERS  # re-exported: ``regen_mj.full_car.CORNERS`` stays valid
+from .model import ENGINES, add_bump_stop, config_number, elemrd_config, lookup, model_path, plain_elemrd
 from .params import (GRAVITY, ElemrdParams, ParameterError, QuarterCarParams, VehicleParams,
                      _build, _check_nonnegative, _check_positive, read_toml)
 from .road import ELEVATION_FLOOR, RoadProfile
 
-CORNERS = ("fl", "fr", "rl", "rr")
-"""Corner order everywhere: front left, front right, rear left, rear right."""
 STATIC_KEYFRAME = "static_equilibrium"
 HFIELD_ROWS = 4  # road rows across y: right, right, left, left (rows 1 and 2 lie under the tracks)
 
@@ -471,12 +470,12 @@ def build_spec(params: FullCarParams, timestep: float, *, engine: str = "python"
             tire.biasprm[2] = 0.0
         else:
             plugin = next(p for p in spec.plugins if p.name == f"{name}_tire")
-            plugin.config = dict(plugin.config, stiffness=_number(corner.tire_stiffness), bias=_number(bias),
+            plugin.config = dict(plugin.config, stiffness=config_number(corner.tire_stiffness), bias=config_number(bias),
                                  road=ROAD_NUMERIC)
             elemrd = next(p for p in spec.plugins if p.name == f"{name}_elemrd")
             # The body point above the corner, z - x_c theta + y_c phi (full_car_rollout.FullCarCorners).
             elemrd.config = dict(elemrd.config, **elemrd_config(params.elemrd), body_joint="heave pitch roll",
-                                 body_weight=f"1 {_number(-float(xs[c]))} {_number(float(ys[c]))}",
+                                 body_weight=f"1 {config_number(-float(xs[c]))} {config_number(float(ys[c]))}",
                                  tire=f"{name}_tire")
             spec.actuator(f"{name}_elemrd").ctrlrange = [0.0, params.elemrd.max_current]
         tire.forcelimited = _limited(corner.tire_lift_off)

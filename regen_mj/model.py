@@ -97,7 +97,7 @@ def add_bump_stop(spec: mujoco.MjSpec, joint: str, name: str, clearance: float, 
 ENGINES = ("python", "native")
 
 
-def _number(value: float) -> str:
+def config_number(value: float) -> str:
     """A config value: repr round-trips every double exactly through the plugin's strtod."""
     return "inf" if value == math.inf else repr(float(value))
 
@@ -112,34 +112,34 @@ def elemrd_config(params: ElemrdParams) -> dict[str, str]:
 
     law = Elemrd(params)
     out = {
-        "c0": _number(params.viscous_damping),
-        "yield_current": " ".join(map(_number, law.yield_current)),
-        "yield_force": " ".join(map(_number, law.yield_force_table)),
-        "max_current": _number(params.max_current),
-        "v_eps": _number(params.sign_velocity),
-        "ra": _number(params.load_resistance),
-        "r0": _number(params.coil_resistance),
-        "tau_drv": _number(params.driver_time_constant),
-        "coil_inductance": _number(params.excitation_coil_inductance),
-        "coil_resistance": _number(params.excitation_coil_resistance),
-        "supply_voltage": _number(params.driver_supply_voltage),
-        "tau_mr": _number(params.mr_time_constant),
-        "winding_inductance": _number(params.winding_inductance),
+        "c0": config_number(params.viscous_damping),
+        "yield_current": " ".join(map(config_number, law.yield_current)),
+        "yield_force": " ".join(map(config_number, law.yield_force_table)),
+        "max_current": config_number(params.max_current),
+        "v_eps": config_number(params.sign_velocity),
+        "ra": config_number(params.load_resistance),
+        "r0": config_number(params.coil_resistance),
+        "tau_drv": config_number(params.driver_time_constant),
+        "coil_inductance": config_number(params.excitation_coil_inductance),
+        "coil_resistance": config_number(params.excitation_coil_resistance),
+        "supply_voltage": config_number(params.driver_supply_voltage),
+        "tau_mr": config_number(params.mr_time_constant),
+        "winding_inductance": config_number(params.winding_inductance),
     }
     if law.table is None:
-        out.update(ke_peak=_number(law.back_emf_peak), ke_half_period=_number(law.back_emf_half_period),
-                   cogging_peak=_number(params.cogging_force_peak), slot_pitch=_number(params.slot_pitch))
+        out.update(ke_peak=config_number(law.back_emf_peak), ke_half_period=config_number(law.back_emf_half_period),
+                   cogging_peak=config_number(params.cogging_force_peak), slot_pitch=config_number(params.slot_pitch))
     else:
-        out.update(table_x=" ".join(map(_number, law.table.positions)),
-                   table_ke=" ".join(map(_number, law.table.back_emf)),
-                   table_fc=" ".join(map(_number, law.table.cogging)))
+        out.update(table_x=" ".join(map(config_number, law.table.positions)),
+                   table_ke=" ".join(map(config_number, law.table.back_emf)),
+                   table_fc=" ".join(map(config_number, law.table.cogging)))
     if law.hysteretic:  # Bouc-Wen MR law (its yield_force table above is already bench-scaled)
-        out.update(mr_model="bouc-wen", bw_yield_displacement=_number(params.bouc_wen.yield_displacement),
-                   bw_beta_ratio=_number(params.bouc_wen.beta_ratio))
+        out.update(mr_model="bouc-wen", bw_yield_displacement=config_number(params.bouc_wen.yield_displacement),
+                   bw_beta_ratio=config_number(params.bouc_wen.beta_ratio))
     if params.energy is not None:  # the self-powered loop (docs/energy.md): every EnergyParams field
         from dataclasses import fields
 
-        out.update({f.name: _number(getattr(params.energy, f.name)) for f in fields(params.energy)})
+        out.update({f.name: config_number(getattr(params.energy, f.name)) for f in fields(params.energy)})
     return out
 
 
@@ -194,7 +194,7 @@ def build_spec(vehicle: VehicleParams, timestep: float, *, engine: str = "python
         elemrd.config = dict(elemrd.config, **elemrd_config(vehicle.elemrd))
         spec.actuator("elemrd").ctrlrange = [0.0, vehicle.elemrd.max_current]
         tire_plugin = next(p for p in spec.plugins if p.name == "tire")
-        tire_plugin.config = dict(tire_plugin.config, stiffness=_number(car.tire_stiffness))
+        tire_plugin.config = dict(tire_plugin.config, stiffness=config_number(car.tire_stiffness))
     spec.option.timestep = timestep
     spec.option.gravity = [0.0, 0.0, -GRAVITY]
 
