@@ -9,19 +9,29 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import math
 import os
 import signal
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 from . import interrupts
-from .errors import NotFoundError, OutputError, RegenMjError
-from .params import ParameterError, VehicleParams, default_vehicle, load_vehicle
-from .serialize import jsonable
-from .validate import MAX_SEED
+from .errors import OutputError, RegenMjError
+from .params import ParameterError, default_vehicle, load_vehicle
+from .cli_options import (  # noqa: F401  (re-exported: the old names regen_mj.cli.<name> stay valid)
+    add_controller_options as _add_controller_options, add_run_command, add_force as _add_force, add_mr_model as _add_mr_model,
+    add_outputs as _add_outputs, add_quiet as _add_quiet, add_road as _add_road,
+    add_rollout_options as _add_rollout_options, add_run as _add_run, add_vehicle as _add_vehicle,
+    check_current as _check_current, controller_names as _controller_names, controller_of as _controller,
+    CONTROLLER_OPTIONS, damping_of, elemrd_for_load as _elemrd_for_load, FULL_CAR_ONLY, integer_at_least,
+    MAX_THREADS as _MAX_THREADS, native_runner as _engine, nonnegative as _nonnegative, positive as _positive,
+    refuse_unused_elemrd as _refuse_unused_elemrd, road_spec as _road_spec, run_config as _run_config,
+    seed as _seed, vehicle_of as _vehicle, vehicle_tables as _vehicle_tables, with_mr_model as _with_mr_model,
+)
+from .cli_output import (  # noqa: F401  (re-exported: the old names regen_mj.cli.<name> stay valid)
+    describe_run as _describe_run, dumps as _dumps, fmt as _fmt, print_report, REPORT_UNITS, ROWS,
+    run_with_outputs as _run_with_outputs, table as _table, warmup_note, warn_regime, with_unit as _with_unit,
+)
 
 DESCRIPTION = ("regen-mj: vehicle suspensions with an electromagnetic energy-regenerative MR damper "
                "(ELEMRD) in MuJoCo; reproduces Wei et al., World Electric Vehicle Journal 2025.")
@@ -41,183 +51,13 @@ EPILOG = ("--vehicle, --weights and --generator take a shipped name (listed by r
 from .argparsing import Parser as _Parser  # noqa: E402 - usage errors: one line, exit 2 (regen_mj/argparsing.py)
 
 
-def _number(*, strict: bool):
-    """argparse type: a finite float > 0 (strict) or >= 0."""
-    bound = "> 0" if strict else ">= 0"
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not (math.isfinite(value) and (value > 0 if strict else value >= 0)):
-            raise argparse.ArgumentTypeError(f"{text!r}: accepted range is a finite number {bound}")
-        if 0 < value < sys.float_info.min:  # subnormal: passes "> 0", overflows a division later
-            raise argparse.ArgumentTypeError(
-                f"{text!r} is subnormal: accepted range is 0 or at least {sys.float_info.min:.4g}"
-                if not strict else f"{text!r} is subnormal: accepted range is at least "
-                f"{sys.float_info.min:.4g}")
-        return value
-
-    return parse
-
-
-_positive = _number(strict=True)
-_nonnegative = _number(strict=False)
-
-
-def integer_at_least(low: int, high: int | None = None):
-    """argparse type: an integer >= ``low`` (and <= ``high``, a bound of the machine)."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < low or (high is not None and value > high):
-            accepted = f"an integer >= {low}" if high is None else f"an integer from {low} to {high}"
-            raise argparse.ArgumentTypeError(f"{text!r}: accepted range is {accepted}")
-        return value
-
-    return parse
-
-
-# Threads and processes beyond a few per core only add contention (and 10**9 of them would not
-# start): the bound is stated in the message.
-_MAX_THREADS = 4 * (os.cpu_count() or 1)
-
-
-_seed = integer_at_least(0, MAX_SEED)  # int64: sweep tables and noise streams store seeds so
-
-
-def _add_vehicle(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--vehicle", metavar="NAME|FILE",
-                   help="a shipped vehicle (default: damper dynamics, bump stops, FEM generator; paper: "
-                        "as printed; listed by regen-mj presets) or a TOML file with [car] / [elemrd] "
-                        "overrides (default: default)")
-    p.add_argument("--load", default=None,
-                   help="generator load: open, matched (Ra = R0) or ohms (default: the --vehicle "
-                        "file's load_resistance if it sets one, else matched)")
-    p.add_argument("--generator", metavar="NAME|FILE",
-                   help="a shipped generator file (listed by regen-mj presets) or one written by "
-                        "generator fem --out (or its --json output): the design's FEM ke(x) and "
-                        "cogging tables replace the analytic ELEMRD generator")
-    _add_mr_model(p)
-
-
-def _add_mr_model(p: argparse.ArgumentParser) -> None:
-    from .params import MR_MODELS
-
-    p.add_argument("--mr-model", choices=MR_MODELS, default=None,
-                   help="MR damper law: bingham (the paper's) or bouc-wen (hysteretic; its shape from "
-                        "the vehicle file's [elemrd.bouc_wen]) (default: the --vehicle file's mr_model)")
-
-
-def _with_mr_model(args: argparse.Namespace, elemrd):
-    """The ELEMRD with --mr-model applied (the vehicle file's law without it)."""
-    model = getattr(args, "mr_model", None)
-    return elemrd if model is None else dataclasses.replace(elemrd, mr_model=model)
-
-
-def _add_road(p: argparse.ArgumentParser, *, analytic: bool = False) -> None:
-    p.add_argument("--road-class", default="C", help="ISO 8608 class A-H (default C)")
-    p.add_argument("--speed", type=_positive, default=20.0, help="vehicle speed [m/s] (default 20)")
-    p.add_argument("--road-convention", default="iso", choices=("iso", "paper"),
-                   help="road intensity: ISO 8608 one-sided PSD, or the paper's filter literally")
-    p.add_argument("--road-cutoff", type=_nonnegative, default=0.01,
-                   help="low cutoff n1 of the filtered road [1/m] (default 0.01; 0 = white velocity)")
-    if not analytic:
-        p.add_argument("--road-generator", default="filtered", choices=("filtered", "spectral"),
-                       help="road profile: the paper's first-order filtered white noise, or a "
-                            "spectral (inverse FFT) draw of the ISO 8608 PSD (default filtered)")
-
-
-def _add_run(p: argparse.ArgumentParser) -> None:
-    _add_road(p)
-    _add_vehicle(p)
-    p.add_argument("--damping", type=_nonnegative, default=None,
-                   help="passive reference damper [N s/m] (default: the vehicle's passive_damping, 1500)")
-    p.add_argument("--duration", type=_positive, default=60.0, help="simulated time [s] (default 60)")
-    p.add_argument("--dt", type=_positive, default=5e-4, help="physics timestep [s] (default 0.0005)")
-    p.add_argument("--seed", type=_seed, default=0, help="road seed (default 0)")
-    p.add_argument("--warmup", type=_nonnegative, default=None,
-                   help="metrics skip the first WARMUP seconds (default 5, or half the run if shorter)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-
-
-def _controller_names() -> list[str]:
-    from .control import controller_names
-
-    return controller_names()
-
-
-FULL_CAR_ONLY = "full-car-lqr"  # not an entry point: it needs the whole car (regen_mj/full_car_cli.py)
-
-
-# Per-law options of `run`: flag -> the controller keyword it sets (see docs/control.md).
-CONTROLLER_OPTIONS = {
-    "--q1": ("q1", _positive, "LQR weight on sprung-mass acceleration"),
-    "--q2": ("q2", _positive, "LQR weight on suspension deflection"),
-    "--q3": ("q3", _nonnegative, "LQR weight on tire deflection"),
-    "--kp": ("kp", _nonnegative, "PID proportional gain on body velocity [N s/m]"),
-    "--ki": ("ki", _nonnegative, "PID gain on the leaky integral of body velocity [N/m]"),
-    "--kd": ("kd", _nonnegative, "PID gain on body acceleration [kg], < ms"),
-    "--tau-i": ("tau_i", _positive, "PID integral leak time constant [s]"),
-    "--c-sky": ("c_sky", _nonnegative, "skyhook / hybrid sky damping [N s/m]"),
-    "--c-ground": ("c_ground", _nonnegative, "groundhook / hybrid ground damping [N s/m]"),
-    "--c-min": ("c_min", _nonnegative, "add / sh-add low damping [N s/m]"),
-    "--c-max": ("c_max", _nonnegative, "add / sh-add high damping [N s/m]"),
-    "--alpha": ("alpha", _positive, "sh-add skyhook/ADD crossover frequency [rad/s]"),
-    "--horizon": ("horizon", _nonnegative, "lqr-preview road preview [s]"),
-    "--preview-step": ("preview_step", _positive, "lqr-preview spacing of the preview points [s]"),
-    "--accel-noise": ("accel_noise", _positive, "lqr-kalman: accelerometer noise the filter assumes [m/s^2]"),
-    "--deflection-noise": ("deflection_noise", _positive, "lqr-kalman: deflection noise the filter assumes [m]"),
-    "--road-intensity": ("road_intensity", _positive, "lqr-kalman: road velocity intensity the filter assumes [m^2/s]"),
-}
-
-
-def _add_controller_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--weights", metavar="NAME|FILE",
-                   help="controller weights: a shipped preset (lqr-tuned, pid-tuned, ...; listed by "
-                        "regen-mj presets) or a TOML file as tune writes (docs/control.md)")
-    for flag, (dest, kind, text) in CONTROLLER_OPTIONS.items():
-        p.add_argument(flag, dest=dest, type=kind, default=None, help=text)
-    p.add_argument("--active", action="store_true",
-                   help="apply the law's desired force with an ideal actuator (no ELEMRD, no clipping)")
-    from .sensors import add_sensor_options
-
-    add_sensor_options(p)
-
-
-def _add_rollout_options(p: argparse.ArgumentParser) -> None:
-    """What `run` and `view` share: the controller and its options, road, vehicle, run settings,
-    and the full car's --model / --track-coherence / --scenario."""
-    from .full_car_cli import add_run_options as add_full_car_run_options
-
-    p.add_argument("--controller", default=None,
-                   help=f"{', '.join(_controller_names())}, or {FULL_CAR_ONLY} with --model full_car "
-                        "(default: the --weights file's, else passive)")
-    p.add_argument("--current", type=_nonnegative, default=None,
-                   help="constant-current: ELEMRD coil current [A] (default 0)")
-    p.add_argument("--engine", choices=("native", "python"), default=None,
-                   help="native (the law runs in the MuJoCo plugin, one mujoco.rollout call) or "
-                        "python (numpy between steps); both give the same metrics (docs/native.md). "
-                        "Default: native for every shipped law, python for an --active one or "
-                        "full-car-lqr")
-    _add_controller_options(p)
-    _add_run(p)
-    add_full_car_run_options(p)
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="regen-mj", description=DESCRIPTION, epilog=EPILOG,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, title="commands",
                                 metavar="COMMAND")
 
-    run = sub.add_parser("run", help="one rollout on an ISO 8608 road; prints the metrics")
-    _add_rollout_options(run)
-    _add_outputs(run)
+    add_run_command(sub)  # regen_mj/cli_options.py: the sweep builds the same parser
 
     _add_replay_parsers(sub)
 
@@ -292,270 +132,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_quiet(parser: argparse.ArgumentParser) -> None:
-    """--quiet on every command (and generator sub-command): no progress on stderr."""
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for command in action.choices.values():
-                if not any(isinstance(a, argparse._SubParsersAction) for a in command._actions):
-                    command.add_argument("--quiet", "-q", action="store_true",
-                                         help="no progress bar or progress lines on stderr")
-                _add_quiet(command)
-
-
-# -- helpers --------------------------------------------------------------------------------------
-def _vehicle(args: argparse.Namespace) -> VehicleParams:
-    vehicle = load_vehicle(args.vehicle) if getattr(args, "vehicle", None) else default_vehicle()
-    elemrd = _elemrd_for_load(args, vehicle, "matched")
-    if getattr(args, "generator", None):
-        from .files import check_input_file
-        from .generator.tables import load_generator
-        from .presets import resolve
-
-        check_input_file(resolve("generator", args.generator), "--generator")
-        elemrd = dataclasses.replace(elemrd, generator=load_generator(args.generator))
-    return VehicleParams(car=vehicle.car, elemrd=_with_mr_model(args, elemrd))
-
-
-def _elemrd_for_load(args: argparse.Namespace, vehicle: VehicleParams, default: str):
-    """The ELEMRD with --load applied; without --load, the file's load_resistance, else ``default``."""
-    from .params import elemrd_params_for_load
-
-    if args.load is not None:
-        return elemrd_params_for_load(args.load, vehicle.elemrd)
-    if args.vehicle:  # already read and validated by load_vehicle
-        from .params import vehicle_table
-
-        table = vehicle_table(args.vehicle).get("elemrd", {})  # with its base vehicle's keys
-        if "load_resistance" in table:
-            return vehicle.elemrd
-    return elemrd_params_for_load(default, vehicle.elemrd)
-
-
-def _road_spec(args: argparse.Namespace):
-    from .road import RoadSpec
-
-    return RoadSpec(
-        road_class=args.road_class,
-        generator=getattr(args, "road_generator", "filtered"),
-        convention=args.road_convention,
-        cutoff_spatial_frequency=args.road_cutoff,
-    )
-
-
-def _run_config(args: argparse.Namespace, vehicle: VehicleParams):
-    from .model import check_timestep
-    from .rollout import RunConfig
-
-    config = RunConfig(
-        speed=args.speed, duration=args.duration, dt=args.dt, warmup=args.warmup, seed=args.seed,
-        road=_road_spec(args),
-    )
-    check_timestep(config.dt, vehicle)
-    from .limits import check_rollout
-
-    check_rollout(config.duration, config.dt, nsim=max(len(getattr(args, "currents", None) or [1]), 1),
-                  speed=config.speed)
-    return config
-
-
-def _check_current(current: float | None, vehicle: VehicleParams) -> None:
-    limit = vehicle.elemrd.max_current
-    if current is not None and not (0 <= current <= limit):
-        raise ParameterError(f"current = {current!r} A: accepted range is 0 to {limit} A (the MR limit)")
-
-
-def _fmt(value: float) -> str:
-    if value == 0:
-        return "0"
-    if abs(value) >= 1000 or abs(value) < 0.01:
-        return f"{value:.4g}"
-    return f"{value:.4f}" if abs(value) < 10 else f"{value:.2f}"
-
-
-ROWS = (
-    ("sma_rms", "SMA RMS", "m/s^2"),
-    ("sma_wk_rms", "SMA RMS, ISO 2631-1 Wk-weighted", "m/s^2"),
-    ("vdv", "vibration dose value (Wk)", "m/s^1.75"),
-    ("crest_factor", "crest factor (Wk)", "-"),
-    ("dtl_rms", "DTL RMS", "N"),
-    ("sws_rms", "SWS RMS", "m"),
-    ("sws_peak", "SWS peak", "m"),
-    ("power_dissipated_mean", "damper power, mean F v", "W"),
-    ("power_generated_mean", "generated power (e i, total electrical), mean", "W"),
-    ("power_generated_rms", "generated power, RMS", "W"),
-    ("power_generated_peak", "generated power, peak", "W"),
-    ("power_load_mean", "power into the load (i^2 Ra), mean", "W"),
-    ("power_load_rms", "power into the load, RMS", "W"),
-    ("power_load_peak", "power into the load, peak", "W"),
-    ("force_mr_rms", "MR adjustable force Fa, RMS", "N"),
-    ("force_em_rms", "electromagnetic force Fe, RMS", "N"),
-    ("power_coil_mean", "MR coil power I^2 R, mean", "W"),
-    ("sws_over_limit_fraction", "time beyond the stroke limit", "-"),
-    ("lift_off_fraction", "time with the wheel off the road", "-"),
-    ("actuator_saturation_fraction", "time with the strut force clamped", "-"),
-    ("self_powered_fraction", "self-powered: time the coil demand was met", "-"),  # docs/energy.md
-    ("coil_shortfall_duration", "self-powered: coil shortfall, total", "s"),
-    ("energy_net_per_km", "self-powered: net energy into the store", "J/km"),
-    ("store_voltage_final", "self-powered: store voltage at the end", "V"),
-)
-
-
-def _table(columns: list[tuple[str, dict[str, Any]]]) -> str:
-    width = max(len(label) + len(unit) + 3 for _, label, unit in ROWS)
-    head = " " * width + "".join(f"{name:>16}" for name, _ in columns)
-    lines = [head]
-    for key, label, unit in ROWS:
-        if not any(key in col for _, col in columns):
-            continue
-        cells = "".join(f"{_fmt(col[key]) if key in col else '-':>16}" for _, col in columns)
-        lines.append(f"{label + ' [' + unit + ']':<{width}}{cells}")
-    return "\n".join(lines)
-
-
-def warmup_note(config) -> str:
-    """`` (the default warm-up, shortened to half the run)`` when that is what ran, else ''."""
-    from .rollout import DEFAULT_WARMUP
-
-    if getattr(config, "warmup_is_default", False) and config.warmup < DEFAULT_WARMUP:
-        return f" (the default {DEFAULT_WARMUP:g} s warm-up, shortened to half the {config.duration:g} s run)"
-    return ""
-
-
-def warn_regime(metrics: dict[str, Any], label: str = "", bump_stop: bool = False) -> None:
-    """One ``regen-mj: warning:`` line on stderr per valid-regime fraction above 1 % (metrics.py);
-    with ``bump_stop`` the stroke is not warned about (the stops are modelled)."""
-    from .metrics import regime_warnings
-
-    for line in regime_warnings(metrics, label=label, bump_stop=bump_stop):
-        print(f"regen-mj: warning: {line}", file=sys.stderr)
-
-
-def _describe_run(config, vehicle: VehicleParams) -> str:
-    load = vehicle.elemrd.load_resistance
-    return (
-        f"ISO 8608 class {config.road.road_class} road ({config.road.generator}, {config.road.convention} "
-        f"intensity), {config.speed:g} m/s, {config.duration:g} s at dt = {config.dt:g} s, seed "
-        f"{config.seed}; RMS over t >= {config.warmup:g} s{warmup_note(config)}; generator load "
-        f"{'open' if math.isinf(load) else f'{load:g} ohm'}"
-        + (f"; generator tables from {vehicle.elemrd.generator.source or 'the vehicle file'}"
-           if vehicle.elemrd.generator is not None else "")
-    )
-
-
-def damping_of(args: argparse.Namespace, vehicle: VehicleParams) -> float:
-    """--damping [N s/m] if given, else the vehicle's reference passive damping."""
-    damping = getattr(args, "damping", None)
-    return vehicle.car.passive_damping if damping is None else damping
-
-
-def _controller(args: argparse.Namespace, vehicle: VehicleParams):
-    """The controller `run` asks for: --controller, its --weights file, then per-law options."""
-    import inspect
-    from importlib import metadata
-
-    from .control import ENTRY_POINT_GROUP, make_controller
-
-    name, params = args.controller, {}
-    if args.weights:
-        from regen_mj.controllers.weights import read_weights
-
-        file_name, params = read_weights(args.weights)
-        if name is not None and name != file_name:
-            raise ParameterError(
-                f"--weights {args.weights!r} holds {file_name!r} weights; accepted with "
-                f"--controller {file_name} (or without --controller)")
-        name = file_name
-    if name is None:  # --controller '' is an error below, not passive
-        name = "passive"
-    if name == FULL_CAR_ONLY:
-        raise ParameterError(f"--controller {FULL_CAR_ONLY} needs the full car: add --model full_car")
-    if name not in _controller_names():
-        raise NotFoundError("--controller", name, [*_controller_names(), f"{FULL_CAR_ONLY} (--model full_car)"])
-    for dest, _, _ in CONTROLLER_OPTIONS.values():
-        if getattr(args, dest) is not None:
-            params[dest] = getattr(args, dest)
-    if args.active:
-        params["active"] = True
-    factory = next(ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == name).load()
-    accepted = {k for k, p in inspect.signature(factory).parameters.items()
-                if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
-    if args.current is not None and name != "constant-current":
-        raise ParameterError(f"--current applies to --controller constant-current, not {name!r}")
-    # Options that do not apply are refused, not ignored (the full car passes its axle's damping
-    # and says in damping_given whether the user gave --damping).
-    if name != "passive" and getattr(args, "damping_given", getattr(args, "damping", None) is not None):
-        raise ParameterError(f"--damping applies to --controller passive (the reference damper), not {name!r}")
-    if name == "passive":
-        params.setdefault("damping", damping_of(args, vehicle))
-    elif name == "constant-current":
-        params.setdefault("current", args.current if args.current is not None else 0.0)
-        params.setdefault("max_current", vehicle.elemrd.max_current)
-    if "vehicle" in accepted:
-        params["vehicle"] = vehicle
-    unknown = sorted(set(params) - accepted)
-    if unknown:
-        flags = {dest: flag for flag, (dest, _, _) in CONTROLLER_OPTIONS.items()}
-        flags.update(active="--active", damping="--damping", current="--current")
-        takes = sorted(flags.get(k, k) for k in accepted - {"vehicle", "max_current", "saturate"})
-        raise ParameterError(
-            f"controller {name!r} does not take {', '.join(flags.get(k, k) for k in unknown)}; "
-            f"it takes {', '.join(takes) or 'no options'}")
-    controller = make_controller(name, **params)
-    _refuse_unused_elemrd(args, controller)
-    from .sensors import apply_sensor_options
-
-    return apply_sensor_options(args, controller)
-
-
-def _refuse_unused_elemrd(args: argparse.Namespace, controller=None) -> None:
-    """A controller whose output is a force (passive, --active) runs no ELEMRD: its --load,
-    --generator and a user vehicle file's [elemrd] table would be ignored, so they are refused.
-    (Shipped vehicles describe whole cars and are exempt.) Without ``controller`` (before
-    anything is loaded), the check uses --controller / --active alone."""
-    if controller is None:
-        if getattr(args, "weights", None) or not (
-                (getattr(args, "controller", None) or "passive") == "passive" or getattr(args, "active", False)):
-            return
-        name = getattr(args, "controller", None) or "passive"
-    elif getattr(controller, "output", "current") != "force":
-        return
-    else:
-        name = controller.describe()["controller"]
-    for flag in ("load", "generator", "mr_model"):
-        if getattr(args, flag, None) is not None:
-            if flag == "load":  # a bad value is reported as such first
-                from .params import elemrd_params_for_load
-
-                elemrd_params_for_load(args.load)
-            raise ParameterError(f"--{flag.replace('_', '-')} applies to controllers that drive the ELEMRD; {name!r} "
-                                 "applies an ideal force (no ELEMRD, no generator)")
-    vehicle = getattr(args, "vehicle", None)
-    from .presets import is_name
-
-    if vehicle and not is_name(vehicle) and "elemrd" in _vehicle_tables(vehicle):
-        raise ParameterError(f"--vehicle {vehicle!r} sets [elemrd], which {name!r} does not use (an "
-                             "ideal force, no ELEMRD): remove the table or choose an ELEMRD controller")
-
-
-def _vehicle_tables(path: str) -> dict:
-    from .params import read_toml
-
-    return read_toml(path)
+# -- shared helpers: regen_mj/cli_options.py (options), regen_mj/cli_output.py (printing) -------
 
 
 # -- replays and logs (regen_mj/viz, regen_mj/mcaplog.py; docs/viewer.md, docs/logging.md) -------
-def _add_outputs(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--html", metavar="FILE",
-                   help="write a self-contained meshcat replay of the run (.html, opens offline)")
-    p.add_argument("--mcap", metavar="FILE",
-                   help="log every signal at full rate, poses and the scene to an MCAP file (Foxglove)")
-    _add_force(p)
-
-
-def _add_force(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--force", action="store_true",
-                   help="overwrite existing outputs (without it, an existing output is an error)")
 
 
 def _add_replay_parsers(sub) -> None:
@@ -564,73 +144,6 @@ def _add_replay_parsers(sub) -> None:
     log.add_argument("--json", action="store_true", help="print one JSON object")
     view = sub.add_parser("view", help="run, then serve the meshcat replay on 127.0.0.1 (Ctrl-C ends it)")
     _add_rollout_options(view)
-
-
-def _run_with_outputs(args: argparse.Namespace, controller, config, vehicle: VehicleParams, *, runner=None):
-    """`run` with the --html / --mcap sinks; paths are checked first, files appear only on success.
-
-    ``runner(sink)`` runs the rollout (default: `regen_mj.rollout.run` of the quarter car; the
-    full car passes its own, regen_mj/full_car_cli.py); ``vehicle`` is any parameter dataclass."""
-    from .rollout import run
-
-    if runner is None:
-        runner = lambda sink: run(controller, config, vehicle, record=False, sink=sink)  # noqa: E731
-    html = getattr(args, "html", None)
-    mcap = getattr(args, "mcap", None)
-    if not html and not mcap:
-        return runner(None)
-    from .files import check_output_file
-
-    force = getattr(args, "force", False)
-    if html:
-        check_output_file(html, "--html", (".html", ".htm"), force=force)
-    if mcap:
-        check_output_file(mcap, "--mcap", (".mcap",), force=force)
-    if html and mcap and Path(html).resolve() == Path(mcap).resolve():
-        raise ParameterError("--html and --mcap name the same file")
-    sinks = []
-    replay = recorder = None
-    if html:
-        from .viz.viewer import Replay
-
-        replay = Replay()
-        sinks.append(replay)
-    if mcap:
-        from .mcaplog import McapRecorder
-
-        recorder = McapRecorder(mcap, overwrite=force)
-        sinks.append(recorder)
-
-    def sink(block) -> None:
-        for s in sinks:
-            s(block)
-
-    try:
-        result = runner(sink)
-        if recorder is not None:
-            recorder.finish(result, extra={"vehicle": dataclasses.asdict(vehicle)})
-    except BaseException as exc:
-        interrupt = interrupts.interruption(exc) if isinstance(exc, Exception | KeyboardInterrupt) else None
-        if interrupt is None:
-            if recorder is not None:
-                recorder.abort()
-            raise
-        # Ctrl-C or SIGTERM: keep what was logged, say where
-        kept = recorder.abort(keep=True) if recorder is not None else None
-        if kept is not None:
-            raise type(interrupt)(f"the log up to the interruption is kept in {str(kept)!r}") from None
-        if interrupt is exc:
-            raise
-        raise interrupt from None
-    if replay is not None:
-        from .viz.viewer import write_html
-
-        write_html(html, replay.commands(), title=f"regen-mj: {controller.describe()['controller']}",
-                   overwrite=force)
-    for path in (html, mcap):
-        if path:
-            print(f"wrote {path}", file=sys.stderr)
-    return result
 
 
 def cmd_log(args: argparse.Namespace) -> int:
@@ -697,20 +210,6 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 # -- commands -------------------------------------------------------------------------------------
-def _engine(args: argparse.Namespace, controller, config, vehicle: VehicleParams):
-    """The native runner ``sink -> Rollout`` for --engine native (or by default where the
-    controller has a native law), None for the numpy engine."""
-    from . import native
-
-    engine = args.engine or ("native" if native.has_native_law(controller) else "python")
-    if engine == "python":
-        return None
-    from .sensors import refuse_native
-
-    refuse_native(controller)
-    if not native.has_native_law(controller):  # refused here, before any output is created
-        native.native_law(controller, 1, config.dt)  # raises, saying which laws are native
-    return lambda sink: native.run(controller, config, vehicle, record=False, sink=sink)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -837,41 +336,10 @@ def cmd_analytic(args: argparse.Namespace) -> int:
     return 0
 
 
-# Units of the `analytic` report keys (quarter and full car); every key printed has one.
-REPORT_UNITS = {
-    "sma_rms": "m/s^2", "sma_wk_rms": "m/s^2", "dtl_rms": "N", "sws_rms": "m", "velocity_rms": "m/s",
-    "power_dissipated_mean": "W", "road_input_power": "W", "modes_hz": "Hz", "modes_hz_mujoco": "Hz",
-    "corner_sprung_mass": "kg", "decoupling_inertias": "kg m^2", "pitch_inertia": "kg m^2",
-    "roll_inertia": "kg m^2", "static_tire_load": "N", "static_suspension_deflection": "m",
-}
-
-
-def _with_unit(key: str, value: Any) -> str:
-    unit = REPORT_UNITS.get(key, "")
-    if isinstance(value, dict):
-        return ", ".join(f"{k} {_with_unit(k, v)}" for k, v in value.items())
-    text = ", ".join(f"{float(v):.5g}" for v in value) if isinstance(value, (list, tuple)) else (
-        _fmt(float(value)) if isinstance(value, (int, float)) else str(value))
-    return f"{text} {unit}".rstrip()
-
-
-def print_report(report: dict[str, Any]) -> None:
-    """One line a key: ``name  value(s) unit`` (units from `REPORT_UNITS`)."""
-    width = max(map(len, report), default=0)
-    for key, value in report.items():
-        print(f"{key:>{width}}  {_with_unit(key, value)}")
-
-
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import cmd_bench as bench_command  # regen_mj/bench.py: checks, timings, output
 
     return bench_command(args, max_threads=_MAX_THREADS, dumps=_dumps)
-
-
-def _dumps(value: Any) -> str:
-    """One JSON document; NaN (a metric with no value) is null, so the output is always valid
-    JSON (a bare ``NaN`` token is not)."""
-    return json.dumps(jsonable(value, nan_to_none=True), allow_nan=False)
 
 
 # -- tune and reproduce (regen_mj/tune.py, regen_mj/reproduce.py) ---------------------------------

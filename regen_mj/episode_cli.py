@@ -6,7 +6,7 @@ regen-mj episode --task full_car/roll_bump --controller full-car-lqr --view   # 
 regen-mj episode --task quarter_car/bump --controller passive --steps 200 --json
 ```
 
-The controller and the vehicle are built as ``regen-mj run`` builds them (`regen_mj.cli._controller`,
+The controller and the vehicle are built as ``regen-mj run`` builds them (`regen_mj.cli_options.controller_of`,
 ``--vehicle``, ``--load``, ``--generator``; on a full-car task a quarter-car law runs once per axle
 and ``full-car-lqr`` drives the four struts, as in ``run --model full_car``), and the task gets
 that vehicle; the task is loaded with the action the
@@ -32,7 +32,7 @@ HTML_SUFFIXES = (".html", ".htm")
 
 def add_parser(sub) -> None:
     """Add the ``episode`` command to the ``regen-mj`` sub-parsers."""
-    from . import cli
+    from . import cli_options
 
     p = sub.add_parser("episode", help="a dm-control task episode with a controller as the policy; "
                                        "its meshcat replay (--html FILE or --view)")
@@ -40,39 +40,39 @@ def add_parser(sub) -> None:
                    help="quarter_car/ride, quarter_car/bump, full_car/ride, full_car/roll_bump, "
                         "full_car/pitch_step (docs/tasks.md)")
     p.add_argument("--controller", default=None,
-                   help=f"{', '.join(cli._controller_names())}, or {cli.FULL_CAR_ONLY} on a full_car task "
+                   help=f"{', '.join(cli_options.controller_names())}, or {cli_options.FULL_CAR_ONLY} on a full_car task "
                         "(default: the --weights file's, else passive)")
-    p.add_argument("--current", type=cli._nonnegative, default=None,
+    p.add_argument("--current", type=cli_options.nonnegative, default=None,
                    help="constant-current: ELEMRD coil current [A] (default 0)")
-    p.add_argument("--damping", type=cli._nonnegative, default=None,
+    p.add_argument("--damping", type=cli_options.nonnegative, default=None,
                    help="passive: damping [N s/m] (default: the vehicle's passive_damping)")
-    cli._add_controller_options(p)
-    cli._add_vehicle(p)
-    p.add_argument("--seed", type=cli._seed, default=0,
+    cli_options.add_controller_options(p)
+    cli_options.add_vehicle(p)
+    p.add_argument("--seed", type=cli_options.seed, default=0,
                    help="seeds the task (task_kwargs random): the episode's road seed is drawn from it "
                         "and printed (default 0)")
     length = p.add_mutually_exclusive_group()
-    length.add_argument("--duration", type=cli._positive, default=None,
+    length.add_argument("--duration", type=cli_options.positive, default=None,
                         help="episode length [s] (the task's time limit, run to the end of the agent step "
                              "it falls in, as dm_control does: the JSON's duration is what ran; default the "
                              "task's: ride 10, bump / roll_bump / pitch_step 3)")
-    length.add_argument("--steps", type=cli.integer_at_least(1), default=None,
+    length.add_argument("--steps", type=cli_options.integer_at_least(1), default=None,
                         help="episode length in agent steps (time limit = STEPS x control timestep)")
-    p.add_argument("--control-dt", type=cli._positive, default=None,
+    p.add_argument("--control-dt", type=cli_options.positive, default=None,
                    help="agent step [s], a multiple of the physics step 0.0005 (default 0.005; at 0.0005 "
                         "the law acts every physics step, as in regen-mj run)")
     p.add_argument("--road-class", default=None, help="ride tasks: ISO 8608 class A-H (default C)")
-    p.add_argument("--speed", type=cli._positive, default=None,
+    p.add_argument("--speed", type=cli_options.positive, default=None,
                    help="vehicle speed [m/s] (default the task's: ride 20, bump tasks 10)")
     p.add_argument("--track-coherence", default=None, choices=("iso", "none", "full"),
                    help="full_car/ride: left/right road coherence (default iso)")
-    p.add_argument("--fps", type=cli._positive, default=None,
+    p.add_argument("--fps", type=cli_options.positive, default=None,
                    help="replay frame rate [1/s] (default one frame per agent step, at most 240)")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--html", metavar="FILE", help="write a self-contained meshcat replay (.html, opens offline)")
     out.add_argument("--view", action="store_true",
                      help="serve the meshcat replay on 127.0.0.1 (Ctrl-C ends it)")
-    cli._add_force(p)
+    cli_options.add_force(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (the episode summary)")
 
 
@@ -154,11 +154,11 @@ def _check_event_fits(args: argparse.Namespace, name: str, accepted, duration: f
 
 def _controller(args: argparse.Namespace, domain: str):
     """(controller, vehicle keyword, vehicle) for ``domain``: built as ``run`` builds it."""
-    from . import cli
+    from . import cli_options
 
-    names = cli._controller_names()
-    if args.controller is not None and args.controller not in names and args.controller != cli.FULL_CAR_ONLY:
-        raise NotFoundError("--controller", args.controller, [*names, f"{cli.FULL_CAR_ONLY} (full_car tasks)"])
+    names = cli_options.controller_names()
+    if args.controller is not None and args.controller not in names and args.controller != cli_options.FULL_CAR_ONLY:
+        raise NotFoundError("--controller", args.controller, [*names, f"{cli_options.FULL_CAR_ONLY} (full_car tasks)"])
     if domain == "full_car":
         from . import full_car_cli
 
@@ -168,19 +168,19 @@ def _controller(args: argparse.Namespace, domain: str):
         limit = params.elemrd.max_current
         if args.current is not None and not (0 <= args.current <= limit):
             raise ParameterError(f"current = {args.current!r} A: accepted range is 0 to {limit} A (the MR limit)")
-        return full_car_cli._controller(args, params), "params", params
-    if args.controller == cli.FULL_CAR_ONLY:
-        raise ParameterError(f"--controller {cli.FULL_CAR_ONLY} drives the four struts of the full car: "
+        return full_car_cli.full_car_controller(args, params), "params", params
+    if args.controller == cli_options.FULL_CAR_ONLY:
+        raise ParameterError(f"--controller {cli_options.FULL_CAR_ONLY} drives the four struts of the full car: "
                              f"accepted on a full_car task (full_car/ride, full_car/roll_bump, "
                              f"full_car/pitch_step), not {domain}")
-    cli._refuse_unused_elemrd(args)
-    vehicle = cli._vehicle(args)  # --vehicle, --load, --generator as run applies them
-    cli._check_current(args.current, vehicle)
-    return cli._controller(args, vehicle), "vehicle", vehicle
+    cli_options.refuse_unused_elemrd(args)
+    vehicle = cli_options.vehicle_of(args)  # --vehicle, --load, --generator as run applies them
+    cli_options.check_current(args.current, vehicle)
+    return cli_options.controller_of(args, vehicle), "vehicle", vehicle
 
 
 def cmd_episode(args: argparse.Namespace) -> int:
-    from . import cli
+    from . import cli_output
 
     domain, task = parse_task(args.task)
     from . import tasks
@@ -221,13 +221,13 @@ def cmd_episode(args: argparse.Namespace) -> int:
 
         summary["vehicle"] = dataclasses.asdict(vehicle)
     if not args.view:
-        print(cli._dumps(summary) if args.json else _text(summary))
+        print(cli_output.dumps(summary) if args.json else _text(summary))
         return 0
     from .viz.viewer import serve
 
     with serve(recording.replay(fps=args.fps).commands()) as server:
         if args.json:
-            print(cli._dumps({"url": server.web_url, **summary}), flush=True)
+            print(cli_output.dumps({"url": server.web_url, **summary}), flush=True)
         else:
             print(_text(summary))
             print(f"meshcat replay: {server.web_url}  (served on 127.0.0.1 only; Ctrl-C ends it)", flush=True)
@@ -237,16 +237,16 @@ def cmd_episode(args: argparse.Namespace) -> int:
 
 
 def _text(summary: dict[str, Any]) -> str:
-    from .cli import _fmt
+    from .cli_output import fmt
 
     drawn = ", ".join(f"{k} {summary[k]:.6g}" if isinstance(summary[k], float) else f"{k} {summary[k]}" for k in ("road_seed", "bump_start", "event_time") if k in summary)
     lines = [f"{summary['task']}, controller {summary['controller']}, seed {summary['seed']}"
              + (f" ({drawn})" if drawn else "") + f": {summary['steps']} steps of "
              f"{summary['control_timestep']:g} s ({summary['duration']:g} s)",
-             f"{'return':<28}{_fmt(summary['return']):>14}",
-             f"{'reward per step, mean':<28}{_fmt(summary['reward_mean']):>14}"]
-    lines += [f"{'  ' + k:<28}{_fmt(v):>14}" for k, v in summary["reward_terms"].items()]
+             f"{'return':<28}{fmt(summary['return']):>14}",
+             f"{'reward per step, mean':<28}{fmt(summary['reward_mean']):>14}"]
+    lines += [f"{'  ' + k:<28}{fmt(v):>14}" for k, v in summary["reward_terms"].items()]
     lines.append("metrics over every physics step of the episode (no warm-up):")
-    lines += [f"{'  ' + k:<28}{_fmt(v):>14}" for k, v in summary["metrics"].items()
+    lines += [f"{'  ' + k:<28}{fmt(v):>14}" for k, v in summary["metrics"].items()
               if math.isfinite(v)]
     return "\n".join(lines)

@@ -1,7 +1,8 @@
 """The full car on the command line: ``regen-mj run|analytic --model full_car``.
 
 Kept apart from `regen_mj.cli` (which only calls the hooks here) so that the quarter-car commands
-are untouched: the options added are ``--model``, ``--track-coherence`` and ``--scenario``.
+are untouched: the options added are ``--model``, ``--track-coherence`` and ``--scenario``
+(declared in `regen_mj.cli_options`, re-exported here).
 """
 
 from __future__ import annotations
@@ -12,26 +13,9 @@ import math
 import tomllib
 from typing import Any
 
+# --model, --track-coherence and --scenario are declared with the other shared options; re-exported.
+from .cli_options import MODELS, add_model_option, add_run_options  # noqa: F401
 from .params import ParameterError
-
-MODELS = ("quarter_car", "full_car")
-
-
-def add_model_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", default="quarter_car", choices=MODELS,
-                   help="quarter_car (default) or full_car (7 DOF, four ELEMRDs; --vehicle then takes "
-                        "[body], [corner.front], [corner.rear], [elemrd])")
-
-
-def add_run_options(p: argparse.ArgumentParser) -> None:
-    """``run`` options of the full car (ignored by the quarter car)."""
-    add_model_option(p)
-    p.add_argument("--track-coherence", default=None, choices=("iso", "none", "full"),
-                   help="full_car: left/right road coherence (iso: Loehe-Zehelein; none: independent; "
-                        "full: identical tracks) (default iso)")
-    p.add_argument("--scenario", default=None, choices=("iso", "roll-bump", "pitch-step"),
-                   help="full_car: random ISO road, a bump under the left track, or a step under both "
-                        "tracks (default iso)")
 
 
 def is_full_car(args: argparse.Namespace) -> bool:
@@ -68,9 +52,9 @@ def full_car_params(args: argparse.Namespace):
         params = dataclasses.replace(params, elemrd=elemrd_params_for_load(load, params.elemrd))
     elif not _file_sets(args.vehicle, ("elemrd",), "load_resistance"):
         params = dataclasses.replace(params, elemrd=elemrd_params_for_load("matched", params.elemrd))
-    from .cli import _with_mr_model
+    from .cli_options import with_mr_model
 
-    params = dataclasses.replace(params, elemrd=_with_mr_model(args, params.elemrd))  # --mr-model
+    params = dataclasses.replace(params, elemrd=with_mr_model(args, params.elemrd))  # --mr-model
     damping = getattr(args, "damping", None)
     if damping is not None:  # given on the command line: it wins over the file, on both axles
         for axle in ("front", "rear"):
@@ -79,15 +63,15 @@ def full_car_params(args: argparse.Namespace):
     return params
 
 
-def _controller(args: argparse.Namespace, params):
+def full_car_controller(args: argparse.Namespace, params):
     """--controller for the full car: full-car-lqr, or any quarter-car law once per axle."""
-    from . import cli
+    from . import cli_options
     from .full_car_rollout import AxleControllers
 
     if args.controller == "full-car-lqr":
         from regen_mj.controllers.full_car_lqr import PAPER_WEIGHTS, FullCarLQR
 
-        unsupported = [flag for flag, (dest, _, _) in cli.CONTROLLER_OPTIONS.items()
+        unsupported = [flag for flag, (dest, _, _) in cli_options.CONTROLLER_OPTIONS.items()
                        if dest not in ("q1", "q2", "q3") and getattr(args, dest, None) is not None]
         if getattr(args, "current", None) is not None:
             unsupported.append("--current")
@@ -105,14 +89,14 @@ def _controller(args: argparse.Namespace, params):
         vehicle = params.quarter_car(axle)
         axle_args = argparse.Namespace(**{**vars(args), "damping": getattr(params, axle).passive_damping,
                                           "damping_given": getattr(args, "damping", None) is not None})
-        parts.append(cli._controller(axle_args, vehicle))
+        parts.append(cli_options.controller_of(axle_args, vehicle))
     return AxleControllers(*parts)
 
 
 def prepare_run(args: argparse.Namespace):
     """(args with the full car's defaults filled, params, config, controller, runner(sink)) for
     ``run`` and ``view --model full_car``; everything checked before anything runs."""
-    from . import cli
+    from . import cli_options
     from .full_car import check_timestep
     from .full_car_rollout import run_full_car
     from .rollout import RunConfig
@@ -123,7 +107,7 @@ def prepare_run(args: argparse.Namespace):
     args = argparse.Namespace(**{**vars(args), "track_coherence": args.track_coherence or "iso",
                                  "scenario": args.scenario or "iso"})
     config = RunConfig(speed=args.speed, duration=args.duration, dt=args.dt, warmup=args.warmup,
-                       seed=args.seed, road=cli._road_spec(args))
+                       seed=args.seed, road=cli_options.road_spec(args))
     check_timestep(config.dt, params)
     from .limits import check_rollout
 
@@ -131,7 +115,7 @@ def prepare_run(args: argparse.Namespace):
     limit = params.elemrd.max_current
     if args.current is not None and not (0 <= args.current <= limit):
         raise ParameterError(f"current = {args.current!r} A: accepted range is 0 to {limit} A (the MR limit)")
-    controller = _controller(args, params)
+    controller = full_car_controller(args, params)
 
     from . import native
 
@@ -148,45 +132,45 @@ def prepare_run(args: argparse.Namespace):
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``regen-mj run --model full_car``."""
-    from . import cli
+    from . import cli_output
     from .full_car import CORNERS
 
     args, params, config, controller, runner = prepare_run(args)
     # --html / --mcap: the quarter car's sinks (the scene comes from the compiled model, the
     # MCAP signals are the engine's <signal>_<corner> names); docs/viewer.md, docs/logging.md.
-    result = cli._run_with_outputs(args, controller, config, params, runner=runner)
+    result = cli_output.run_with_outputs(args, controller, config, params, runner=runner)
     summary = result.summary()
     summary.update(model="full_car", track_coherence=args.track_coherence, scenario=args.scenario,
                    vehicle=dataclasses.asdict(params))
     for corner in CORNERS:
-        cli.warn_regime({k[:-len(corner) - 1]: v for k, v in summary.items() if k.endswith(f"_fraction_{corner}")},
+        cli_output.warn_regime({k[:-len(corner) - 1]: v for k, v in summary.items() if k.endswith(f"_fraction_{corner}")},
                         label=f"corner {corner}", bump_stop=params.corner(corner).bump_stop)
     if args.json:
-        print(cli._dumps(summary))
+        print(cli_output.dumps(summary))
         return 0
     load = params.elemrd.load_resistance
     road = (f"ISO 8608 class {config.road.road_class} road ({args.track_coherence} track coherence)"
             if args.scenario == "iso" else f"{args.scenario} road")
     print(f"full car, {road}, {config.speed:g} m/s, {config.duration:g} s at dt = {config.dt:g} s, seed "
-          f"{config.seed}; RMS over t >= {config.warmup:g} s{cli.warmup_note(config)}; generator load "
+          f"{config.seed}; RMS over t >= {config.warmup:g} s{cli_output.warmup_note(config)}; generator load "
           f"{'open' if math.isinf(load) else f'{load:g} ohm'}; controller {controller.describe()['controller']}")
     for key, unit in (("heave_acc_rms", "m/s^2"), ("heave_acc_wk_rms", "m/s^2"), ("heave_vdv", "m/s^1.75"),
                       ("pitch_acc_rms", "rad/s^2"), ("roll_acc_rms", "rad/s^2"),
                       ("pitch_peak", "rad"), ("roll_peak", "rad"), ("power_dissipated_mean", "W"),
                       ("power_load_mean", "W")):
-        print(f"{key + ' [' + unit + ']':<32}{cli._fmt(summary[key]):>12}")
+        print(f"{key + ' [' + unit + ']':<32}{cli_output.fmt(summary[key]):>12}")
     print(f"{'':<32}" + "".join(f"{c:>12}" for c in CORNERS))
     for key, unit in (("sma_rms", "m/s^2"), ("sma_wk_rms", "m/s^2"), ("vdv", "m/s^1.75"), ("sws_rms", "m"), ("sws_peak", "m"), ("dtl_rms", "N"),
                       ("power_dissipated_mean", "W"), ("power_load_mean", "W"),
                       ("sws_over_limit_fraction", "-"), ("lift_off_fraction", "-"),
                       ("actuator_saturation_fraction", "-")):
-        print(f"{key + ' [' + unit + ']':<32}" + "".join(f"{cli._fmt(summary[f'{key}_{c}']):>12}" for c in CORNERS))
+        print(f"{key + ' [' + unit + ']':<32}" + "".join(f"{cli_output.fmt(summary[f'{key}_{c}']):>12}" for c in CORNERS))
     return 0
 
 
 def cmd_analytic(args: argparse.Namespace) -> int:
     """``regen-mj analytic --model full_car [--modes]``: the 7-DOF modes (theory and MuJoCo)."""
-    from . import cli
+    from . import cli_output
     from .full_car import default_full_car, load_full_car, modes_report
 
     params = load_full_car(args.vehicle) if args.vehicle else default_full_car()
@@ -194,7 +178,7 @@ def cmd_analytic(args: argparse.Namespace) -> int:
     report["static_tire_load"] = params.static_tire_load.tolist()
     report["static_suspension_deflection"] = params.static_suspension_deflection.tolist()
     if args.json:
-        print(cli._dumps(report))
+        print(cli_output.dumps(report))
     else:
-        cli.print_report(report)
+        cli_output.print_report(report)
     return 0

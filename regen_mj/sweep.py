@@ -65,13 +65,17 @@ TABLE_COLUMNS = ("row", "key", "engine", "error")
 
 # -- the spec ---------------------------------------------------------------------------------
 def run_parser() -> argparse.ArgumentParser:
-    """The `run` sub-command's parser (regen_mj.cli), whose options a spec names."""
-    from .cli import build_parser
+    """The `run` sub-command's parser, whose options a spec names: built as `regen_mj.cli.build_parser`
+    builds it (`regen_mj.cli_options.add_run_command`, then --quiet), under a ``regen-mj`` parser."""
+    from .argparsing import Parser
+    from .cli_options import add_quiet, add_run_command
 
-    for action in build_parser()._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            return action.choices["run"]
-    raise AssertionError("regen-mj has no run command")  # pragma: no cover
+    parser = Parser(prog="regen-mj")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, title="commands",
+                                metavar="COMMAND")
+    run = add_run_command(sub)
+    add_quiet(parser)
+    return run
 
 
 @dataclass(frozen=True)
@@ -367,7 +371,7 @@ def _row_error(spec: Spec, index: int, row: dict[str, Any], exc: Exception) -> P
 def plan(spec: Spec) -> Plan:
     """Parse and check every run with `run`'s code (regen_mj.cli); ParameterError (exit 2)
     naming the run and the value otherwise. Runs that differ only in the seed form a group."""
-    from . import cli
+    from . import cli_options
     from .full_car_cli import is_full_car, prepare_run, refuse_full_car_options
 
     parser = run_parser()
@@ -414,12 +418,12 @@ def plan(spec: Spec) -> Plan:
                 group.runners.append(runner)
             elif group is None:
                 refuse_full_car_options(args)
-                cli._refuse_unused_elemrd(args)
-                vehicle = cli._vehicle(args)
-                config = cli._run_config(args, vehicle)
-                cli._check_current(args.current, vehicle)
-                controller = cli._controller(args, vehicle)
-                engine = "python" if cli._engine(args, controller, config, vehicle) is None else "native"
+                cli_options.refuse_unused_elemrd(args)
+                vehicle = cli_options.vehicle_of(args)
+                config = cli_options.run_config(args, vehicle)
+                cli_options.check_current(args.current, vehicle)
+                controller = cli_options.controller_of(args, vehicle)
+                engine = "python" if cli_options.native_runner(args, controller, config, vehicle) is None else "native"
                 group = groups[group_key] = Group([], [], engine, controller, config, vehicle)
         except ParameterError as exc:
             raise _row_error(spec, index, row, exc) from None
@@ -1022,7 +1026,7 @@ def _run_on_dask(client, tasks: list[list[Item]], nthread: int,
 # -- the command --------------------------------------------------------------------------------------
 def add_parser(sub) -> None:
     """``regen-mj sweep``."""
-    from .cli import _MAX_THREADS, integer_at_least
+    from .cli_options import MAX_THREADS, integer_at_least
 
     p = sub.add_parser("sweep", help="a grid or list of runs from a TOML spec, in batches; resumable "
                                      "(docs/sweep.md)")
@@ -1033,7 +1037,7 @@ def add_parser(sub) -> None:
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run on Dask: local:N (N worker processes on 127.0.0.1) or a scheduler's "
                         "tcp://HOST:PORT (default: here, one task after another)")
-    p.add_argument("--nthread", type=integer_at_least(0, _MAX_THREADS), default=None,
+    p.add_argument("--nthread", type=integer_at_least(0, MAX_THREADS), default=None,
                    help="threads of each batch (default: all cores here, 1 on a Dask worker)")
     p.add_argument("--force", action="store_true",
                    help="the folder holds a sweep of another spec or regen-mj: discard it and start again")

@@ -11,7 +11,7 @@ import json
 import time
 from pathlib import Path
 
-from ..cli import _positive, integer_at_least
+from ..cli_options import integer_at_least, positive
 from ..params import ParameterError
 
 MESHES = ("coarse", "default", "fine")
@@ -45,7 +45,7 @@ def add_parsers(sub) -> None:
     fem.add_argument("--positions", type=integer_at_least(5), default=17,
                      help="mover positions across the +-40 mm stroke (default 17, as the study)")
     fem.add_argument("--mesh", choices=MESHES, default="default", help="mesh level (default: default)")
-    fem.add_argument("--turns", type=_positive, default=None,
+    fem.add_argument("--turns", type=positive, default=None,
                      help="turns per coil; default: identified with the rest offset from the two "
                           "bench EMF points (see --calibrate-on)")
     fem.add_argument("--rest-offset", type=_finite, default=None, metavar="X",
