@@ -20,7 +20,7 @@ from .params import ParameterError, VehicleParams, default_vehicle
 from .plugin.laws import native_name
 from .road import RoadProfile
 from .road_tracks import TwoTrackRoad
-from .rollout import Block, Rollout, RunConfig
+from .rollout import Block, Rollout, RunConfig, check_run_arguments
 
 ENGINES = ("native", "python")
 
@@ -60,11 +60,9 @@ def run(controller: Controller, config: RunConfig | None = None, vehicle: Vehicl
     ``sink`` gets every `Block` of steps as the run goes; ``record`` keeps the whole log
     (`Rollout.log`). ``progress``: True/False forces the bar on stderr on/off, None shows it for
     long runs. ``engine``: see `choose`."""
-    from .validate import rollout_arguments
-
     config = config or RunConfig()
     vehicle = vehicle or default_vehicle()
-    rollout_arguments(controller, config, vehicle)
+    check_run_arguments(controller, config, vehicle)
     if choose(controller, engine) == "native":
         from . import native
 
@@ -88,7 +86,7 @@ def run_batch(controller: Controller, config: RunConfig | None = None, vehicle: 
 
     config = config or RunConfig()
     vehicle = vehicle or default_vehicle()
-    validate.rollout_arguments(controller, config, vehicle)
+    check_run_arguments(controller, config, vehicle)
     threads = _threads(nthread)
     validate.batch_seeds(seeds, nsim, config.seed)
     if choose(controller, engine) == "native":
