@@ -55,6 +55,20 @@ def _mujoco() -> tuple[Path, str, Path]:
     return folder, version, (exact or candidates)[0]
 
 
+def _write_bounds_header(folder: Path) -> None:
+    """config_bounds.h from regen_mj/plugin/config_bounds.toml, through the same module the
+    package checks its configs with (regen_mj/plugin/bounds.py, standard library only), so the
+    plugin and Python refuse the same values with the same words."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("regen_mj_plugin_bounds", "regen_mj/plugin/bounds.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses looks the module up while building Bound
+    spec.loader.exec_module(module)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "config_bounds.h").write_text(module.c_header(module.load(Path("regen_mj/plugin/config_bounds.toml"))))
+
+
 class BuildPyWithPlugin(build_py):
     """build_py, then compile the plugin library into the build tree next to the Python files."""
 
@@ -65,6 +79,8 @@ class BuildPyWithPlugin(build_py):
         target = Path(self.build_lib) / "regen_mj" / "plugin"
         target.mkdir(parents=True, exist_ok=True)
         output = target / LIBRARY_NAME
+        generated = Path(self.build_lib).parent / "regen_mj_include"  # config_bounds.h
+        _write_bounds_header(generated)
         command = [
             *compiler.split(), "-O2", "-shared", "-fPIC", "-std=c11", "-D_GNU_SOURCE", "-Wall", "-Wextra",
             # Warnings fail the build in CI (.ci/run sets REGEN_MJ_WERROR=1), not on a user's
@@ -73,7 +89,7 @@ class BuildPyWithPlugin(build_py):
             # The plugin must round like the numpy reference: no a*b+c contracted into one fma.
             "-ffp-contract=off", "-fno-fast-math",
             f'-DREGEN_MJ_MUJOCO_VERSION="{version}"',
-            f"-I{folder / 'include'}",
+            f"-I{folder / 'include'}", f"-I{generated}",
             *PLUGIN_SOURCES,
             "-o", str(output),
             str(library),

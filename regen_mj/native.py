@@ -41,6 +41,7 @@ from .metrics import REGIME_KEYS, MetricAccumulator
 from .model import QuarterCarModel, build_quarter_car
 from .params import ParameterError, VehicleParams, default_vehicle
 from .plugin import layout
+from .plugin.bounds import check_config
 from .plugin.laws import NATIVE_LAWS, NPARAM, NativeLaw, native_name
 from .road import RoadProfile, RoadStream
 from .road_tracks import TwoTrackRoad
@@ -163,6 +164,8 @@ def build_native_quarter_car(vehicle: VehicleParams, roads: Sequence[RoadProfile
         tire = next(p for p in spec.plugins if p.name == "tire")
         tire.config = dict(tire.config, speed=repr(float(speed)), road=ROAD_NUMERIC)
         _sized_road_numeric(spec, ROAD_NUMERIC, data)
+        for plugin in (elemrd, tire):  # the plugins' own bounds, refused here in the same words
+            check_config(plugin.config)
 
     qcm = build_quarter_car(vehicle, road=roads[0] if show_road else None, timestep=timestep, engine="native",
                             edit=edit)
@@ -207,6 +210,8 @@ def build_native_full_car(params: FullCarParams, roads: Sequence[tuple[RoadProfi
             tire = next(p for p in spec.plugins if p.name == f"{corner}_tire")
             tire.config = dict(tire.config, speed=repr(float(speed)),
                                offset=repr(float(lag if corner[0] == "f" else 0.0)))
+            for plugin in (elemrd, tire):  # the plugins' own bounds, refused here in the same words
+                check_config(plugin.config)
         _sized_road_numeric(spec, FULL_CAR_ROAD, data)
 
     fcm = build_full_car(params, left=roads[0][0], right=roads[0][1], timestep=timestep, engine="native",
