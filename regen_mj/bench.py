@@ -282,14 +282,15 @@ def _best(times: list[tuple[float, float]]) -> tuple[float, float]:
 
 def run_single_bench(*, controller_name: str = "lqr-paper", duration: float = 60.0, dt: float = 5e-4,
                      repeats: int = 3) -> dict:
-    """One native run of ``controller_name`` (paper vehicle, the paper's 60 s) against raw mj_step,
-    per physics step [s]. The run is timed whole: road, model compile, law setup and stepping.
+    """One run of ``controller_name`` from the public API (`regen_mj.run`, which puts every
+    shipped law in the plugin; paper vehicle, the paper's 60 s) against raw mj_step, per physics
+    step [s]. The run is timed whole: validation, road, model compile, law setup and stepping.
 
     ``raw_mj_step_python`` is ``mujoco.mj_step`` called from a Python loop on the numpy engine's
     model (the figure issue 11 quotes); ``raw_mj_step_c`` the same steps inside one bare
     `mujoco.rollout` call (MuJoCo's own C loop, state recorded). Best of ``repeats``.
     """
-    from . import native
+    from . import engine
     from .control import make_controller
 
     vehicle = VehicleParams()
@@ -303,7 +304,7 @@ def run_single_bench(*, controller_name: str = "lqr-paper", duration: float = 60
     run_times, python_times, c_times = [], [], []
     for _ in range(repeats):
         controller = make_controller(controller_name, **kwargs)
-        run_times.append(_timed(native.run, controller, config, vehicle, record=False, road=road))
+        run_times.append(_timed(engine.run, controller, config, vehicle, record=False, road=road))
         m, d = plain.model, mujoco.MjData(plain.model)
         mujoco.mj_resetDataKeyframe(m, d, plain.keyframe)
         python_times.append(_timed(_mj_steps, m, d, nsteps))
