@@ -166,22 +166,18 @@ ENGINES = ("native", "python")
 
 
 def resolve_engine(space: SearchSpace, vehicle: VehicleParams, engine: str | None = None) -> str:
-    """The engine a tuning of ``space`` runs on: ``engine``, or (None) "native" where the
-    controller has a native law (`regen_mj.native.has_native_law`) and "python" otherwise.
-    Raises ParameterError for an unknown engine or "native" with a Python-only controller."""
+    """The engine a tuning of ``space`` runs on: `regen_mj.engine.choose` for one candidate of
+    it (None: "native" where the controller has a native form, else "python"). Raises
+    ParameterError for an unknown engine or "native" with a Python-only controller."""
+    from .engine import choose
+
     if engine is not None and engine not in ENGINES:
         raise ParameterError(f"engine {engine!r}: accepted are {', '.join(ENGINES)}")
     if engine == "python":
         return engine
-    from .native import has_native_law
-
     probe = space.build({p.name: np.array([p.from_search(0.5 * (p.to_search(p.low) + p.to_search(p.high)))])
                          for p in space.parameters}, vehicle)
-    if has_native_law(probe):
-        return "native"
-    if engine == "native":
-        raise ParameterError(f"controller {space.controller!r} has no native law; use engine 'python'")
-    return "python"
+    return choose(probe, engine)
 
 
 def evaluate(
