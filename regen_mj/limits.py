@@ -71,17 +71,24 @@ def steps_of(duration: float, dt: float) -> float:
 
 
 def check_rollout(duration: float, dt: float, *, nsim: int = 1, nroads: int = 1,
-                  runs: float = 1, what: str = "the run", speed: float | None = None) -> None:
+                  runs: float = 1, what: str = "the run", speed: float | None = None,
+                  spacing: float | None = None) -> None:
     """Bound a rollout (or ``runs`` of them, as in tuning) of ``nsim`` simulations on ``nroads``
     roads: work within `MAX_SIM_STEPS`, memory within what is available. With ``speed`` [m/s]
     the road's samples (one a step, at spacing speed x dt) include the road generated past the
     run's end (`regen_mj.road.ROAD_MARGIN` metres): at 1e-6 m/s that margin alone is 1e10
-    samples, which ran out of memory instead of being refused."""
+    samples, which ran out of memory instead of being refused. A road sampled at another
+    ``spacing`` [m] (a task's ``road_spacing``) counts (u T + margin) / spacing samples, or a
+    sample a step if that is more (the per-step road lookup)."""
     steps = steps_of(duration, dt)
     options = f"duration {duration:g} s / dt {dt:g} s = {steps:.3g} steps" + (
         f" x {nsim} simulations" if nsim > 1 else "") + (f" x {runs:g} batches" if runs > 1 else "")
     road_samples = steps
-    if speed is not None and speed > 0:
+    if speed is not None and speed > 0 and spacing is not None and spacing > 0:
+        road_samples = max(steps, (speed * duration + ROAD_MARGIN) / spacing)
+        options += (f"; speed {speed:g} m/s, road spacing {spacing:g} m: the road is {road_samples:.3g} "
+                    "samples")
+    elif speed is not None and speed > 0:
         margin = ROAD_MARGIN / (speed * dt)
         road_samples = steps + margin
         options += f"; speed {speed:g} m/s: the road's {ROAD_MARGIN:g} m past the end is {margin:.3g} samples"

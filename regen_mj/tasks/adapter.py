@@ -30,10 +30,11 @@ class ControllerPolicy:
     """
 
     def __init__(self, controller: Controller, environment: control.Environment):
-        physics = environment.physics
+        physics = getattr(environment, "physics", None)
         if not hasattr(physics, "controller_observation"):
             raise ParameterError(
-                f"environment physics {type(physics).__name__}: accepted is a regen_mj.tasks physics")
+                f"environment physics {type(physics).__name__}: accepted is a regen_mj.tasks physics "
+                "(an environment of tasks.load)")
         output = getattr(controller, "output", None)
         if output != physics.action:
             raise ParameterError(
@@ -79,7 +80,14 @@ class EpisodeLog:
 
 def run_episode(environment: control.Environment, policy: Callable[[dm_env.TimeStep], Any], *,
                 max_steps: int | None = None) -> EpisodeLog:
-    """Reset ``environment`` and step ``policy`` until the episode ends (or ``max_steps``)."""
+    """Reset ``environment`` and step ``policy`` until the episode ends (or ``max_steps``, None or
+    an integer >= 0); ParameterError for a policy that is not callable or another max_steps."""
+    if not callable(policy):
+        raise ParameterError(f"policy = {policy!r}: accepted is a callable, action = policy(time_step)")
+    if max_steps is not None:
+        from ..validate import integer_at_least
+
+        max_steps = integer_at_least(max_steps, 0, "max_steps")
     task = environment.task
     terms_of = getattr(task, "reward_terms", None)
     time_step = environment.reset()

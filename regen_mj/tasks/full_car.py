@@ -36,10 +36,11 @@ from ..params import ParameterError
 from ..road import RoadProfile, RoadSpec
 from ..road_tracks import TwoTrackRoad
 from ..rollout import RunConfig
-from ..strut import OUTPUTS
+from . import arguments
 from .corners import CornerPhysics
 from .native_steps import NativeCornerPhysics
-from .quarter_car import DEFAULT_TIMESTEP, SuspensionTask, _environment, _episode_config, task_engine
+from .quarter_car import (DEFAULT_TIMESTEP, SuspensionTask, _environment, _environment_kwargs, _episode_config,
+                          check_action, task_engine)
 from .registry import TaggedTasks
 
 RIDE_TIME_LIMIT = 10.0  # [s]
@@ -94,16 +95,16 @@ class Physics(CornerPhysics):
         ELEMRD). ``rear_lag`` [m]: how far behind the fronts the rears read the tracks (default the
         wheelbase, as in the engine). ``engine`` (`regen_mj.tasks.quarter_car.task_engine`):
         "native" gives a `NativePhysics`, "python" this class."""
-        if action not in OUTPUTS:
-            raise ParameterError(f"action = {action!r}: accepted are 'current', 'force'")
-        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
-            raise ParameterError(f"speed = {speed!r}: accepted range is a finite number > 0 [m/s]")
+        check_action(action)
+        arguments.positive(speed, "speed", "m/s")
         params = params or default_full_car()
         native = task_engine(action, engine, params) == "native"
         if native and not issubclass(cls, NativePhysics):
             return NativePhysics.from_params(params, road=road, speed=speed, timestep=timestep, action=action,
                                              rear_lag=rear_lag, engine="native")
         check_timestep(timestep, params)
+        if rear_lag is not None and not arguments.is_real(rear_lag):
+            raise ParameterError(f"rear_lag = {rear_lag!r} m: accepted range is a finite number >= 0")
         lag = params.body.wheelbase if rear_lag is None else float(rear_lag)
         if not (math.isfinite(lag) and lag >= 0):
             raise ParameterError(f"rear_lag = {rear_lag!r} m: accepted range is a finite number >= 0")
@@ -435,6 +436,7 @@ class FullCarTask(SuspensionTask):
     reward_term_names = REWARD_TERMS
     default_reward_weights = DEFAULT_REWARD_WEIGHTS
     scale_names = ("comfort_scale", "pitch_scale", "roll_scale", "holding_scale", "power_scale")
+    roads = 4  # road-sized arrays of an episode, as ``regen-mj episode`` counts them (two tracks)
 
     def __init__(self, *, scales: dict[str, float], **kwargs: Any):
         missing = [name for name in self.scale_names if name not in scales]
@@ -487,18 +489,26 @@ class Ride(FullCarTask):
     """
 
     def __init__(self, config: RunConfig, params: FullCarParams, coherence: str, **kwargs: Any):
-        if coherence not in COHERENCES:
+        arguments.check_episode(config, self.roads, "full_car/ride")
+        if not (isinstance(coherence, str) and coherence in COHERENCES):
             raise ParameterError(f"coherence = {coherence!r}: accepted are {', '.join(COHERENCES)}")
         self.config, self.params, self.coherence = config, params, coherence
-        scales = dict(kwargs.pop("scales", None) or {})
+        given = arguments.given_scales(kwargs.pop("scales", None), self.scale_names)
         cars = [params.quarter_car(axle).car for axle in ("front", "rear")]
-        if "comfort_scale" not in scales or "holding_scale" not in scales:
-            ref = [stationary_rms(car, car.passive_damping, config.road, config.speed) for car in cars]
-            scales.setdefault("comfort_scale", 0.5 * (ref[0].sma_rms + ref[1].sma_rms))
-            scales.setdefault("holding_scale", 0.5 * (ref[0].dtl_rms + ref[1].dtl_rms))
+
+        def defaults() -> dict[str, float]:
+            out = {}
+            if "comfort_scale" not in given or "holding_scale" not in given:
+                ref = [stationary_rms(car, car.passive_damping, config.road, config.speed) for car in cars]
+                out.update(comfort_scale=0.5 * (ref[0].sma_rms + ref[1].sma_rms),
+                           holding_scale=0.5 * (ref[0].dtl_rms + ref[1].dtl_rms))
+            if "power_scale" not in given:
+                out["power_scale"] = 2.0 * sum(road_input_power(car, config.road, config.speed) for car in cars)
+            return out
+
+        scales = arguments.derived_scales(given, defaults, config.speed)
         for key, value in _attitude_scales(params, scales["comfort_scale"]).items():
             scales.setdefault(key, value)
-        scales.setdefault("power_scale", 2.0 * sum(road_input_power(car, config.road, config.speed) for car in cars))
         super().__init__(scales=scales, **kwargs)
 
     def make_road(self, seed: int) -> TwoTrackRoad:
@@ -518,12 +528,13 @@ class Event(FullCarTask):
 
     def __init__(self, config: RunConfig, params: FullCarParams, scenario: str,
                  event_range: tuple[float, float], **kwargs: Any):
-        lo, hi = (float(v) for v in event_range)
+        arguments.check_episode(config, self.roads, "full_car/" + scenario.replace("-", "_"))
+        lo, hi = arguments.pair(event_range, "event_range", "s")
         if not (EVENT_DELAY <= lo <= hi < config.duration):
             raise ParameterError(f"event_range = {event_range!r} s: accepted is {EVENT_DELAY:g} <= low <= high "
                                  f"< the time limit ({config.duration:g} s)")
         self.config, self.params, self.scenario, self.event_range = config, params, scenario, (lo, hi)
-        scales = dict(kwargs.pop("scales", None) or {})
+        scales = arguments.given_scales(kwargs.pop("scales", None), self.scale_names)
         scales.setdefault("comfort_scale", 2.0)
         for key, value in _attitude_scales(params, scales["comfort_scale"]).items():
             scales.setdefault(key, value)
@@ -549,8 +560,24 @@ def _config(time_limit: float, speed: float, timestep: float, road: RoadSpec | N
     return _episode_config(time_limit, speed, timestep, road, road_spacing)
 
 
+def _params(params: Any) -> FullCarParams:
+    if params is None:
+        return default_full_car()
+    if not isinstance(params, FullCarParams):
+        raise ParameterError(f"params = {params!r}: accepted is None or a regen_mj.full_car.FullCarParams")
+    return params
+
+
+def _checked_build(config: RunConfig, params: FullCarParams, action: Any, engine: Any,
+                   environment_kwargs: Any) -> dict[str, Any]:
+    """As `regen_mj.tasks.quarter_car._checked_build`, for the full car's modes."""
+    task_engine(action, engine)
+    check_timestep(config.dt, params)
+    return _environment_kwargs(environment_kwargs, config.duration, config.dt)
+
+
 def _make(task: FullCarTask, params: FullCarParams, road: TwoTrackRoad, speed: float, timestep: float,
-          action: str, time_limit: float, environment_kwargs: dict[str, Any] | None,
+          action: str, time_limit: float, environment_kwargs: dict[str, Any],
           engine: str | None) -> control.Environment:
     physics = Physics.from_params(params, road=road, speed=speed, timestep=timestep, action=action, engine=engine)
     return _environment(physics, task, time_limit, environment_kwargs)
@@ -571,9 +598,12 @@ def ride(time_limit: float = RIDE_TIME_LIMIT, random: Any = None, *, road_class:
     power_scale [W]. ``engine``: "native" (default for the current action: `NativePhysics`) or
     "python" (`Physics`), as for the quarter car (`regen_mj.tasks.quarter_car.task_engine`).
     See `Ride` and `FullCarTask`."""
-    params = params or default_full_car()
+    params = _params(params)
+    if road is not None and not isinstance(road, RoadSpec):
+        raise ParameterError(f"road = {road!r}: accepted is None or a regen_mj.road.RoadSpec")
     spec = road if road is not None else RoadSpec(road_class=road_class)
     config = _config(time_limit, speed, timestep, spec, road_spacing)
+    environment_kwargs = _checked_build(config, params, action, engine, environment_kwargs)
     task = Ride(config, params, coherence, random=random, privileged=privileged, road_seed=road_seed,
                 reward_weights=reward_weights, scales=scales)
     return _make(task, params, make_tracks(config, params, coherence=coherence, seed=0), speed, timestep,
@@ -585,8 +615,9 @@ def _event_task(scenario: str, time_limit: float, random: Any, speed: float,
                 params: FullCarParams | None, action: str, privileged: bool, road_seed: int | None,
                 reward_weights: dict[str, float] | None, scales: dict[str, float] | None,
                 environment_kwargs: dict[str, Any] | None, engine: str | None) -> control.Environment:
-    params = params or default_full_car()
+    params = _params(params)
     config = _config(time_limit, speed, timestep, None, road_spacing)
+    environment_kwargs = _checked_build(config, params, action, engine, environment_kwargs)
     task = Event(config, params, scenario, event_range, random=random, privileged=privileged,
                  road_seed=road_seed, reward_weights=reward_weights, scales=scales)
     road = event_tracks(config, params, scenario, task.event_range[0])

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import collections
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import mujoco
@@ -37,6 +38,7 @@ from ..params import ParameterError, VehicleParams, default_vehicle
 from ..road import ROAD_MARGIN, RoadProfile, RoadSpec
 from ..rollout import QuarterCarCorners, RunConfig, make_road
 from ..strut import OUTPUTS
+from . import arguments
 from .corners import CornerPhysics
 from .native_steps import NativeCornerPhysics
 from .registry import TaggedTasks
@@ -68,6 +70,8 @@ SELF_POWERED = (  # observed with a self-powered vehicle ([elemrd.energy]), per 
     "coil_demand_met",  # fraction of the last agent step's sub-steps the store met the coil demand [-]
 )
 REWARD_TERMS = ("comfort", "road_holding", "energy")
+SCALES = ("comfort_scale", "holding_scale", "power_scale")  # the reward's scales (task_kwargs scales)
+ROADS = 2  # road-sized arrays an episode holds (profile, per-step lookup), for limits.check_rollout
 DEFAULT_REWARD_WEIGHTS = {"comfort": 0.45, "road_holding": 0.45, "energy": 0.1}
 
 SUITE = TaggedTasks()
@@ -101,10 +105,8 @@ class Physics(CornerPhysics):
         no ELEMRD: the passive reference damper and other ``output = "force"`` controllers).
         ``engine`` (`task_engine`): "native" gives a `NativePhysics`, "python" this class.
         """
-        if action not in OUTPUTS:
-            raise ParameterError(f"action = {action!r}: accepted are 'current', 'force'")
-        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
-            raise ParameterError(f"speed = {speed!r}: accepted range is a finite number > 0 [m/s]")
+        check_action(action)
+        arguments.positive(speed, "speed", "m/s")
         native = task_engine(action, engine, vehicle) == "native"
         if native and not issubclass(cls, NativePhysics):
             return NativePhysics.from_vehicle(vehicle, road=road, speed=speed, timestep=timestep,
@@ -335,12 +337,20 @@ class Physics(CornerPhysics):
         return self._elemrd.damping_parts(self._deflection, self._velocity, self._drive.yield_force, state)[2]
 
 
+def check_action(action: Any) -> str:
+    """``action``, one of `regen_mj.strut.OUTPUTS` ("current", "force"), else ParameterError."""
+    if not (isinstance(action, str) and action in OUTPUTS):
+        raise ParameterError(f"action = {action!r}: accepted are 'current', 'force'")
+    return action
+
+
 def task_engine(action: str, engine: str | None = None, vehicle: VehicleParams | None = None) -> str:
     """The engine of a quarter-car task: ``engine``, or (None) "native" for the coil-current
     action and "python" for the force action (the plugin has no law that takes a force)."""
+    check_action(action)
     if engine is None:
         return "native" if action == "current" else "python"
-    if engine not in ENGINES:
+    if not (isinstance(engine, str) and engine in ENGINES):
         raise ParameterError(f"engine = {engine!r}: accepted are 'native', 'python'")
     if engine == "native" and action != "current":
         raise ParameterError(f"action = {action!r} with engine 'native': the ELEMRD plugin's law takes a coil "
@@ -424,14 +434,20 @@ class SuspensionTask(control.Task):
     Parameters
     ----------
     random : int, numpy RandomState or None
-        Decides every episode's road (through a road seed drawn per episode).
+        Decides every episode's road (through a road seed drawn per episode); an integer seed is
+        0 .. 2**32 - 1 (numpy's RandomState).
     privileged : bool
         Also observe ``privileged/tire_deflection``, ``privileged/road_height`` and
         ``privileged/body_position``, which a car cannot measure (full-state controllers).
     road_seed : int or None
-        Fix the road: every episode drives on the road of this seed (evaluation on one road).
+        Fix the road: every episode drives on the road of this seed (evaluation on one road),
+        0 .. 2**63 - 1 (``regen-mj run --seed``'s range).
     reward_weights : dict or None
         Weights of "comfort", "road_holding", "energy" (>= 0, summing to 1).
+
+    A bad argument is a `ParameterError` naming it (bools are not numbers, nor "yes" a bool).
+    ``visualize_reward`` (dm_control's `suite.load` sets it) is kept and changes nothing: the
+    models have no reward-coloured materials.
     """
 
     # What a domain's task observes and rewards; the full car's task overrides these.
@@ -439,25 +455,20 @@ class SuspensionTask(control.Task):
     privileged_keys: tuple[str, ...] = PRIVILEGED
     reward_term_names: tuple[str, ...] = REWARD_TERMS
     default_reward_weights: dict[str, float] = DEFAULT_REWARD_WEIGHTS
+    scale_names: tuple[str, ...] = SCALES
+    roads: int = ROADS  # road-sized arrays of an episode (`arguments.check_episode`)
+    visualize_reward: bool = False  # dm_control suite.load's flag: kept, no effect (see above)
 
     def __init__(self, *, random: Any = None, privileged: bool = False, road_seed: int | None = None,
                  reward_weights: dict[str, float] | None = None,
                  scales: dict[str, float]):
-        if not isinstance(random, np.random.RandomState):
-            random = np.random.RandomState(random)
-        self._random = random
-        self.privileged = bool(privileged)
-        if road_seed is not None and not (isinstance(road_seed, (int, np.integer))
-                                          and not isinstance(road_seed, bool) and road_seed >= 0):
-            raise ParameterError(f"road_seed = {road_seed!r}: accepted is None or an integer >= 0")
-        self._fixed_road_seed = None if road_seed is None else int(road_seed)
+        self._random = arguments.random_state(random)
+        self.privileged = arguments.boolean(privileged, "privileged")
+        self._fixed_road_seed = arguments.road_seed(road_seed)
         self.road_seed: int | None = None  # the seed of the current episode's road
         self.reward_weights = check_reward_weights(reward_weights, self.reward_term_names,
                                                    self.default_reward_weights)
-        for name, value in scales.items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0")
-        self.scales = dict(scales)
+        self.scales = arguments.given_scales(scales, self.scale_names)  # each finite > 0
 
     @property
     def random(self) -> np.random.RandomState:
@@ -536,13 +547,13 @@ def check_reward_weights(weights: dict[str, float] | None, terms: tuple[str, ...
     """Reward weights: one >= 0 for each of ``terms``, summing to 1; ``defaults`` if None."""
     if weights is None:
         return dict(defaults)
-    if not isinstance(weights, dict) or set(weights) != set(terms):
+    if not isinstance(weights, Mapping) or set(weights) != set(terms):
         raise ParameterError(
             f"reward_weights = {weights!r}: accepted is a dict with keys {', '.join(terms)}")
     out = {}
     for key in terms:
         value = weights[key]
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        if not (arguments.is_real(value) and math.isfinite(value) and value >= 0):
             raise ParameterError(f"reward_weights[{key!r}] = {value!r}: accepted range is >= 0")
         out[key] = float(value)
     if not math.isclose(sum(out.values()), 1.0, rel_tol=0, abs_tol=1e-9):
@@ -565,15 +576,21 @@ class Ride(SuspensionTask):
     """
 
     def __init__(self, config: RunConfig, vehicle: VehicleParams, **kwargs: Any):
+        arguments.check_episode(config, self.roads, "quarter_car/ride")
         self.config = config
         car = vehicle.car
-        scales = dict(kwargs.pop("scales", {}) or {})
-        if "comfort_scale" not in scales or "holding_scale" not in scales:
-            reference = stationary_rms(car, car.passive_damping, config.road, config.speed)
-            scales.setdefault("comfort_scale", reference.sma_rms)
-            scales.setdefault("holding_scale", reference.dtl_rms)
-        scales.setdefault("power_scale", road_input_power(car, config.road, config.speed))
-        super().__init__(scales=scales, **kwargs)
+        given = arguments.given_scales(kwargs.pop("scales", None), self.scale_names)
+
+        def defaults() -> dict[str, float]:
+            out = {}
+            if "comfort_scale" not in given or "holding_scale" not in given:
+                reference = stationary_rms(car, car.passive_damping, config.road, config.speed)
+                out.update(comfort_scale=reference.sma_rms, holding_scale=reference.dtl_rms)
+            if "power_scale" not in given:
+                out["power_scale"] = road_input_power(car, config.road, config.speed)
+            return out
+
+        super().__init__(scales=arguments.derived_scales(given, defaults, config.speed), **kwargs)
 
     def make_road(self, seed: int) -> RoadProfile:
         return make_road(self.config, seed)
@@ -591,22 +608,20 @@ class Bump(SuspensionTask):
 
     def __init__(self, config: RunConfig, *, height: float, length: float,
                  start_range: tuple[float, float], **kwargs: Any):
+        arguments.check_episode(config, self.roads, "quarter_car/bump")
         self.config = config
-        for name, value in (("bump height", height), ("bump length", length)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0 [m]")
-        lo, hi = (float(v) for v in start_range)
+        height = arguments.positive(height, "height", "m")  # the bump's
+        length = arguments.positive(length, "length", "m")
+        lo, hi = arguments.pair(start_range, "start_range", "m")
         road_end = config.speed * config.duration
         if not (0 <= lo <= hi and hi + length <= road_end):
             raise ParameterError(
                 f"bump start_range = {start_range!r} m: accepted is 0 <= low <= high with the bump "
                 f"ending on the episode's road (high + length <= u T = {road_end:g} m)"
             )
-        self.height, self.length, self.start_range = float(height), float(length), (lo, hi)
-        scales = dict(kwargs.pop("scales", {}) or {})
-        scales.setdefault("comfort_scale", 2.0)
-        scales.setdefault("holding_scale", 1000.0)
-        scales.setdefault("power_scale", 100.0)
+        self.height, self.length, self.start_range = height, length, (lo, hi)
+        scales = {"comfort_scale": 2.0, "holding_scale": 1000.0, "power_scale": 100.0,
+                  **arguments.given_scales(kwargs.pop("scales", None), self.scale_names)}
         super().__init__(scales=scales, **kwargs)
         self.bump_start: float | None = None  # x0 of the current episode [m]
 
@@ -630,20 +645,55 @@ def bump_profile(config: RunConfig, height: float, length: float, start: float) 
 
 def _episode_config(time_limit: float, speed: float, timestep: float, road: RoadSpec | None,
                     road_spacing: float | None) -> RunConfig:
-    if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
+    """The episode's `RunConfig`, each argument checked under its task keyword's name (the work and
+    memory bounds are the task classes', `arguments.check_episode`)."""
+    if not (arguments.is_real(time_limit) and math.isfinite(time_limit) and time_limit > 0):
         raise ParameterError(
             f"time_limit = {time_limit!r} s: accepted range is a finite number > 0 (the road is "
-            "generated for the whole episode)")
-    return RunConfig(speed=speed, duration=float(time_limit), dt=timestep, warmup=0.0,
+            f"generated for the whole episode){arguments.not_a_number(time_limit)}")
+    arguments.positive(speed, "speed", "m/s")
+    arguments.positive(timestep, "timestep", "s")
+    if time_limit < timestep:
+        raise ParameterError(f"time_limit = {time_limit!r} s: accepted range is at least one physics step "
+                             f"(timestep {timestep!r} s)")
+    if road is not None and not isinstance(road, RoadSpec):
+        raise ParameterError(f"road = {road!r}: accepted is None or a regen_mj.road.RoadSpec")
+    if road_spacing is not None:
+        arguments.positive(road_spacing, "road_spacing", "m")
+    return RunConfig(speed=float(speed), duration=float(time_limit), dt=float(timestep), warmup=0.0,
                      road=road if road is not None else RoadSpec(), road_spacing=road_spacing)
 
 
+def _environment_kwargs(environment_kwargs: Any, time_limit: float, timestep: float) -> dict[str, Any]:
+    """``environment_kwargs`` checked (`arguments.environment_kwargs`), the default agent step added."""
+    return arguments.environment_kwargs(environment_kwargs, float(time_limit), float(timestep),
+                                        DEFAULT_CONTROL_TIMESTEP)
+
+
 def _environment(physics: Physics, task: SuspensionTask, time_limit: float,
-                 environment_kwargs: dict[str, Any] | None) -> control.Environment:
-    kwargs = dict(environment_kwargs or {})
-    if "control_timestep" not in kwargs and "n_sub_steps" not in kwargs:
-        kwargs["control_timestep"] = DEFAULT_CONTROL_TIMESTEP
-    return control.Environment(physics, task, time_limit=time_limit, **kwargs)
+                 environment_kwargs: dict[str, Any]) -> control.Environment:
+    """The environment; ``environment_kwargs`` as `_environment_kwargs` returned them."""
+    return control.Environment(physics, task, time_limit=float(time_limit), **environment_kwargs)
+
+
+def _vehicle(vehicle: Any) -> VehicleParams:
+    if vehicle is None:
+        return default_vehicle()
+    if not isinstance(vehicle, VehicleParams):
+        raise ParameterError(f"vehicle = {vehicle!r}: accepted is None or a regen_mj.params.VehicleParams")
+    return vehicle
+
+
+def _checked_build(config: RunConfig, vehicle: VehicleParams, action: Any, engine: Any,
+                   environment_kwargs: Any) -> dict[str, Any]:
+    """What the factories check before any road is drawn or model compiled: the action and engine,
+    the timestep against the car's modes (`regen_mj.model.check_timestep`, as ``regen-mj run``),
+    the environment's keywords. Returns the checked ``environment_kwargs``."""
+    from ..model import check_timestep
+
+    task_engine(action, engine)
+    check_timestep(config.dt, vehicle)
+    return _environment_kwargs(environment_kwargs, config.duration, config.dt)
 
 
 @SUITE.add("benchmarking")
@@ -660,9 +710,12 @@ def ride(time_limit: float = RIDE_TIME_LIMIT, random: Any = None, *, road_class:
     action: `NativePhysics`) or "python" (`Physics`); see `task_engine`. See `Ride` and
     `SuspensionTask`.
     """
-    vehicle = vehicle or default_vehicle()
+    vehicle = _vehicle(vehicle)
+    if road is not None and not isinstance(road, RoadSpec):
+        raise ParameterError(f"road = {road!r}: accepted is None or a regen_mj.road.RoadSpec")
     spec = road if road is not None else RoadSpec(road_class=road_class)
     config = _episode_config(time_limit, speed, timestep, spec, road_spacing)
+    environment_kwargs = _checked_build(config, vehicle, action, engine, environment_kwargs)
     task = Ride(config, vehicle, random=random, privileged=privileged, road_seed=road_seed,
                 reward_weights=reward_weights, scales=scales)
     physics = Physics.from_vehicle(vehicle, road=make_road(config, 0), speed=speed,
@@ -683,11 +736,12 @@ def bump(time_limit: float = BUMP_TIME_LIMIT, random: Any = None, *, height: flo
     The bump starts at x0 drawn uniformly from ``start_range`` [m] each episode; ``engine`` as in
     `ride`. See `Bump`.
     """
-    vehicle = vehicle or default_vehicle()
+    vehicle = _vehicle(vehicle)
     config = _episode_config(time_limit, speed, timestep, None, road_spacing)
+    environment_kwargs = _checked_build(config, vehicle, action, engine, environment_kwargs)
     task = Bump(config, height=height, length=length, start_range=start_range, random=random,
                 privileged=privileged, road_seed=road_seed, reward_weights=reward_weights,
                 scales=scales)
-    physics = Physics.from_vehicle(vehicle, road=bump_profile(config, height, length, start_range[0]),
+    physics = Physics.from_vehicle(vehicle, road=bump_profile(config, task.height, task.length, task.start_range[0]),
                                    speed=speed, timestep=timestep, action=action, engine=engine)
     return _environment(physics, task, time_limit, environment_kwargs)
