@@ -210,14 +210,14 @@ def test_a_valid_load_still_runs_an_episode(domain, task):
     assert env.task.road_seed == 2**63 - 1
 
 
-def test_explicit_scales_at_a_speed_whose_defaults_are_nan():
-    """speed=1e300 is refused for its default scales; the same speed with every scale given is
-    not refused for that (the speed itself is within the road and work bounds)."""
+def test_a_speed_beyond_the_tire_bound_is_refused_with_or_without_scales():
+    """speed=1e300 is refused for its default scales; with every scale given it is refused by the
+    plugins' bound on the tire's speed (regen_mj/plugin/config_bounds.toml), naming speed."""
     with pytest.raises(ParameterError, match=re.escape("speed = 1e+300 m/s")):
         tasks.load("quarter_car", "ride", {"speed": 1e300, "time_limit": 0.01})
     scales = {"comfort_scale": 1.0, "holding_scale": 1.0, "power_scale": 1.0}
-    task = tasks.load("quarter_car", "ride", {"speed": 1e300, "time_limit": 0.01, "scales": scales}).task
-    assert task.scales == scales
+    with pytest.raises(ParameterError, match=re.escape("config speed = '1e+300' (RunConfig.speed)")):
+        tasks.load("quarter_car", "ride", {"speed": 1e300, "time_limit": 0.01, "scales": scales})
 
 
 def test_adapter_arguments():
