@@ -1,14 +1,14 @@
 """The one entry to a rollout: `run`, `run_batch`, `run_full_car`, `run_full_car_batch`.
 
-Every shipped law with a native form (`regen_mj.plugin.laws`: constant current, passive,
-skyhook, groundhook, hybrid, LQR, PID, clipped) runs inside the ELEMRD plugin, with no Python
-between physics steps (`regen_mj.native`, about 1.1x raw `mj_step`). Any other controller (a
-Python law such as ADD or the preview LQR, a sensed controller, an ideal active one, a policy)
-runs on the Python closed loop (`regen_mj.rollout`, `regen_mj.full_car_rollout`), which is also
-the numpy reference the plugin is tested against (``engine="python"``; docs/native.md: the two
-agree to about 1e-13 relative, not bit for bit). ``engine=None`` picks the native engine wherever
-it can; ``engine="native"`` refuses a controller without a native form, naming the laws that have
-one. The arguments are validated once, here, before anything is built.
+The ELEMRD plugin is the damper on the stepping path (`regen_mj.native`). Every shipped law with
+a native form (`regen_mj.plugin.laws`: constant current, passive, skyhook, groundhook, hybrid,
+LQR, PID, clipped) runs inside it, with no Python between physics steps (about 1.1x raw
+`mj_step`); any other controller of the coil current (ADD, the preview LQR, a Kalman LQR, a
+sensed law, a policy) runs in Python and writes the current into ctrl, which the plugin's
+``current`` law reads (`regen_mj.native.PluginPlant`). ``engine="python"`` is the numpy reference
+instead (`StrutDrive` computes the force in Python; the oracle the plugin is tested against,
+docs/native.md: the two agree to about 1e-13 relative), and the only engine of an ideal force
+output without a native form (no ELEMRD). The arguments are validated once, here.
 """
 
 from __future__ import annotations
@@ -26,20 +26,21 @@ ENGINES = ("native", "python")
 
 
 def choose(controller: Controller, engine: str | None = None) -> str:
-    """The engine ``controller`` runs on: ``engine``, or (None) "native" where it has a native
-    form and "python" otherwise. ParameterError for an unknown engine, or "native" asked of a
-    controller without a native form (sensed, Python-only, active)."""
+    """The engine ``controller`` runs on: ``engine``, or (None) "native" wherever the plugin can
+    carry the ELEMRD (a law with a native form runs inside it; any other controller of the coil
+    current runs in Python and writes the current into ctrl) and "python" for an ideal force
+    output without a native form (no ELEMRD at all). ParameterError for an unknown engine, or
+    "native" asked of such a force output."""
     if engine is not None and engine not in ENGINES:
         raise ParameterError(f"engine = {engine!r}: accepted are {', '.join(map(repr, ENGINES))} or None")
-    has_native = native_name(controller) is not None
+    plugin = native_name(controller) is not None or getattr(controller, "output", None) == "current"
     if engine is None:
-        return "native" if has_native else "python"
-    if engine == "native" and not has_native:
-        from .native import native_law
-        from .sensors import refuse_native
-
-        refuse_native(controller)  # a sensed law: say so, not "no native law"
-        native_law(controller, 1, 1e-3)  # raises, naming the laws that have a native form
+        return "native" if plugin else "python"
+    if engine == "native" and not plugin:
+        what = getattr(controller, "name", type(controller).__name__)
+        raise ParameterError(
+            f"controller {what!r} outputs a force and has no native law (an ideal actuator: no ELEMRD "
+            "for the plugin to run); use engine 'python'")
     return engine
 
 

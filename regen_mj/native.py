@@ -647,19 +647,87 @@ def _raise_failure(corners: Corners, layout: _Layout, failure: tuple[int, int, i
         f"{DIVERGENCE_ADVICE} (dt now {dt} s)")
 
 
+class PluginPlant:
+    """The ELEMRD's physics in the plugin for the Python closed loop (`regen_mj.rollout.simulate`'s
+    ``plant``): a Python controller or a policy writes the coil current into ctrl (the plugin's
+    ``current`` law), the plugin steps the damper and its states, the tire reads the road, and the
+    strut's states and applied force are read back here after each step, per strut corner-major."""
+
+    def __init__(self, corners: Corners):
+        model = corners.model
+        adr = lambda actuator: int(model.plugin_stateadr[model.actuator_plugin[actuator]])  # noqa: E731
+        self.corners = corners
+        self.elemrd = np.array([adr(a) for a in corners.elemrd_actuator])  # (ncorner,) in plugin_state
+        self.tire = np.array([adr(a) for a in corners.tire_actuator])
+        self.actuator = np.asarray(corners.elemrd_actuator)
+
+    def start(self, stepper, road_index: np.ndarray, ntracks: int) -> None:
+        """Each corner's tire on its simulation's road (the laws' operands stay 0: law current)."""
+        for c in range(self.corners.ncorner):
+            stepper.plugin_state[:, self.tire[c]] = road_index * ntracks + self.corners.road_track[c]
+
+    def _strut(self, stepper, offset: int) -> np.ndarray:
+        return stepper.plugin_state[:, self.elemrd + offset].T.reshape(-1)  # (ncorner nsim,) corner-major
+
+    def read(self, stepper, j: int, *, force, current, yield_force, generator, hysteresis, energy) -> None:
+        """Row ``j`` of the loop's block buffers: step n's applied force [N], coil current [A],
+        yield force [N], and where present the generator current [A], Bouc-Wen w and the
+        self-powered loop's signals (`regen_mj.energy.SIGNALS`)."""
+        force[j] = stepper.actuator_force[:, self.actuator].T.reshape(-1)
+        current[j] = self._strut(stepper, STATE_COIL)
+        yield_force[j] = self._strut(stepper, STATE_YIELD)
+        if generator is not None:
+            generator[j] = self._strut(stepper, STATE_GENERATOR)
+        if hysteresis is not None:
+            hysteresis[j] = self._strut(stepper, STATE_HYSTERESIS)
+        if energy is not None:
+            columns = (self.elemrd + STATE_ENERGY + ENERGY_SIGNALS)[:, None] + np.arange(ENERGY_NSIGNAL)
+            energy[j] = stepper.plugin_state[:, columns].transpose(2, 1, 0).reshape(ENERGY_NSIGNAL, -1)
+
+    def accounts(self, stepper, config: RunConfig, nsim: int) -> dict[str, np.ndarray]:
+        """The self-powered loop's accounts from the plugin's states after the last step."""
+        return _energy_accounts(self.corners, self, np.array(stepper.plugin_state), config, nsim)
+
+
+def _loop(corners: Corners, stepper, controller: Controller, config: RunConfig, roads: Sequence[tuple],
+          road_index: np.ndarray, seeds: list[int], record: bool, progress: bool | None,
+          sink: Callable[[Block], None] | None) -> Rollout:
+    """A Python controller of the coil current on the native model (`PluginPlant`)."""
+    from .rollout import simulate as python_loop
+
+    return python_loop(corners, stepper, controller, config, roads, road_index, seeds, record, progress, sink,
+                       plant=PluginPlant(corners))
+
+
+def _refuse_force_output(controller: Controller) -> None:
+    if controller.output != "current":
+        what = getattr(controller, "name", type(controller).__name__)
+        raise ParameterError(
+            f"controller {what!r} has no native law and outputs a force (an ideal actuator, no ELEMRD): "
+            "it runs on engine 'python'")
+
+
 def run(controller: Controller, config: RunConfig | None = None, vehicle: VehicleParams | None = None,
         *, record: bool = True, road: RoadProfile | None = None,
         sink: Callable[[Block], None] | None = None, progress: bool | None = None) -> Rollout:
     """One rollout on the native engine; arguments and result as `regen_mj.rollout.run`
-    (``sink`` gets the same `Block` of steps, after each chunk of rollout).
-
-    Raises ParameterError for a controller without a native law (`native_law`).
+    (``sink`` gets the same `Block` of steps, after each chunk of rollout). A shipped law runs in
+    the plugin; any other controller of the coil current runs in Python, writing the current into
+    ctrl (`PluginPlant`). Raises ParameterError for a force output without a native law.
     """
     config = config or RunConfig()
     vehicle = vehicle or default_vehicle()
     profile = road if road is not None else make_road(config)
     if isinstance(profile, RoadStream):
         profile = profile.profile()
+    if native_name(controller) is None:
+        _refuse_force_output(controller)
+        qcm = build_native_quarter_car(vehicle, [profile], config.speed, config.dt, "current", True,
+                                       config.first_metric_step, show_road=sink is not None)
+        from .rollout import SingleStepper
+
+        return _loop(QuarterCarCorners(qcm), SingleStepper(qcm), controller, config, [(profile,)],
+                     np.zeros(1, dtype=np.int64), [config.seed], record, progress, sink)
     law = native_law(controller, 1, config.dt)
     qcm = build_native_quarter_car(vehicle, [profile], config.speed, config.dt, law.name, law.saturate,
                                    config.first_metric_step, show_road=sink is not None)
@@ -690,6 +758,15 @@ def run_batch(controller: Controller, config: RunConfig | None = None,
     vehicle = vehicle or default_vehicle()
     seeds, unique, road_index = batch_seeds(seeds, nsim, config.seed)
     roads = [make_road(config, seed) for seed in unique]
+    if native_name(controller) is None:  # a Python controller: the loop on the plugin (PluginPlant)
+        _refuse_force_output(controller)
+        qcm = build_native_quarter_car(vehicle, roads, config.speed, config.dt, "current", True,
+                                       config.first_metric_step, show_road=sink is not None)
+        from .rollout import BatchStepper
+
+        threads = 0 if nthread is None else nthread  # Batch: 0 is all cores
+        return _loop(QuarterCarCorners(qcm), BatchStepper(qcm, len(seeds), threads), controller, config,
+                     [(r,) for r in roads], road_index, seeds, record, progress, sink)
     law = native_law(controller, len(seeds), config.dt)
     qcm = build_native_quarter_car(vehicle, roads, config.speed, config.dt, law.name, law.saturate,
                                    config.first_metric_step, show_road=sink is not None)
@@ -701,6 +778,16 @@ def _full_car_native(controller, config, params, tracks: Sequence, road_index, s
                      progress, rear_lag) -> Rollout:
     roads = [(t.left, t.right) for t in (road.profiles() for road in tracks)]
     nsim = len(road_index)
+    if native_name(controller) is None:  # a Python controller: the loop on the plugin (PluginPlant)
+        from .rollout import BatchStepper, SingleStepper
+
+        _refuse_force_output(controller)
+        current = [NativeLaw.of("current", 1)] * len(CORNERS)
+        fcm = build_native_full_car(params, roads, config.speed, config.dt, current, config.first_metric_step,
+                                    rear_lag)
+        stepper = SingleStepper(fcm) if nsim == 1 and not nthread else BatchStepper(fcm, nsim, nthread or 0)
+        return _loop(FullCarCorners(fcm, rear_lag), stepper, controller, config, roads, road_index, seeds, record,
+                     progress, sink)
     laws = corner_laws(controller, len(CORNERS), nsim, config.dt)
     fcm = build_native_full_car(params, roads, config.speed, config.dt, laws, config.first_metric_step, rear_lag)
     return simulate(FullCarCorners(fcm, rear_lag), controller, config, roads, road_index, seeds, record, nthread,

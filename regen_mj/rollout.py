@@ -251,6 +251,8 @@ class Stepper:
     qacc: np.ndarray
     ctrl: np.ndarray
     mocap_pos: np.ndarray
+    plugin_state: np.ndarray  # (nsim, npluginstate): the native model's plugin states
+    actuator_force: np.ndarray  # (nsim, nu): the force MuJoCo applied in the last step [N]
     nsim: int
 
     def step(self) -> None:  # pragma: no cover - interface
@@ -272,6 +274,8 @@ class SingleStepper(Stepper):
         self.qacc = self.data.qacc[None, :]
         self.ctrl = self.data.ctrl[None, :]
         self.mocap_pos = self.data.mocap_pos[None, :, :]
+        self.plugin_state = self.data.plugin_state[None, :]
+        self.actuator_force = self.data.actuator_force[None, :]
 
     def step(self) -> None:
         mujoco.mj_step(self.model, self.data)
@@ -290,6 +294,8 @@ class BatchStepper(Stepper):
         self.qacc = self.batch.bind("qacc")
         self.ctrl = self.batch.bind("ctrl")
         self.mocap_pos = self.batch.bind("mocap_pos")
+        self.plugin_state = self.batch.bind("plugin_state")
+        self.actuator_force = self.batch.bind("actuator_force")
 
     def step(self) -> None:
         self.batch.step()
@@ -616,16 +622,27 @@ def simulate(
     record: bool,
     progress: bool | None,
     sink: Callable[[Block], None] | None = None,
+    *,
+    plant: Any = None,
 ) -> Rollout:
-    """The python engine: ``nsim`` simulations (``stepper``) of the vehicle ``corners``, the
+    """The Python closed loop: ``nsim`` simulations (``stepper``) of the vehicle ``corners``, the
     controller called in Python before every physics step.
 
     ``roads[r]`` is a tuple of tracks (one for the quarter car, left and right for the full car);
-    simulation s drives on ``roads[road_index[s]]``."""
+    simulation s drives on ``roads[road_index[s]]``.
+
+    ``plant``: where the ELEMRD's physics runs. None: the numpy reference (`StrutDrive` turns the
+    command into the strut force written into ctrl; ``engine="python"``, the oracle the plugin is
+    tested against). A `regen_mj.native.PluginPlant` (the default for a Python controller of the
+    coil current, `regen_mj.engine`): ``stepper`` steps the native model, the command goes into
+    ctrl as the plugin's ``current`` law reads it, and the strut's states and force are read back
+    from the plugin after each step (one implementation of the damper on the stepping path)."""
     nsim, dt, u = stepper.nsim, config.dt, config.speed
     nc = corners.ncorner
     ns = nc * nsim
     full_signals = record or sink is not None
+    if plant is not None and controller.output != "current":
+        raise ParameterError(f"the plugin plant takes a coil current; controller output is {controller.output!r}")
     drive = StrutDrive(corners.strut_vehicle, controller.output, ns, dt)
     elemrd = drive.elemrd
     controller.reset(ns, dt)
@@ -635,6 +652,8 @@ def simulate(
     qpos, qvel, qacc, ctrl = stepper.qpos, stepper.qvel, stepper.qacc, stepper.ctrl
     zr0 = corners.initial_road(roads, road_index)
     corners.start(qpos, qvel, zr0)
+    if plant is not None:
+        plant.start(stepper, road_index, len(roads[0]))
 
     iq, isq = corners.body_qpos, corners.suspension_qpos
     idof, dsq = corners.body_dof, corners.suspension_dof
@@ -673,6 +692,9 @@ def simulate(
     force_low: Any
     force_high: Any
     force_low, force_high = strut_force_range(corners.model, corners.elemrd_actuator)
+    if plant is not None:  # ctrl is the current there: the force is limited by forcerange (MuJoCo clamps)
+        force_high = corners.model.actuator_forcerange[corners.elemrd_actuator, 1].astype(float)
+        force_low = -force_high
     if nc == 1:
         force_low, force_high = float(force_low[0]), float(force_high[0])
     else:
@@ -722,28 +744,39 @@ def simulate(
             # The demand goes to ctrl as it is: MuJoCo clamps it to the actuator's range (and
             # warns on NaN or > 1e10, which WarningWatch turns into an error); the block below
             # clamps the same way for the signals and metrics.
-            force = drive.step(controller(observation), deflection, velocity)
-            if elemrd is not None:
-                b_i[j_step] = drive.current
-                b_y[j_step] = drive.yield_force
-                if inductive:
-                    b_g[j_step] = drive.generator_current
-                if hysteretic:
-                    b_w[j_step] = drive.hysteresis
-                if chain is not None:
-                    b_e[j_step] = chain.signals
-            if corners.single:
-                ctrl[:, ie] = force
-                ctrl[:, it] = zr
+            command = controller(observation)
+            if plant is not None:  # the plugin's current law reads the command; the tire, the road
+                if corners.single:
+                    ctrl[:, ie] = command
+                else:
+                    ctrl[:, ie] = command.reshape(nc, nsim).T
             else:
-                ctrl[:, ie] = force.reshape(nc, nsim).T
-                ctrl[:, it] = o_zr.T
+                force = drive.step(command, deflection, velocity)
+                if elemrd is not None:
+                    b_i[j_step] = drive.current
+                    b_y[j_step] = drive.yield_force
+                    if inductive:
+                        b_g[j_step] = drive.generator_current
+                    if hysteretic:
+                        b_w[j_step] = drive.hysteresis
+                    if chain is not None:
+                        b_e[j_step] = chain.signals
+                if corners.single:
+                    ctrl[:, ie] = force
+                    ctrl[:, it] = zr
+                else:
+                    ctrl[:, ie] = force.reshape(nc, nsim).T
+                    ctrl[:, it] = o_zr.T
+                b_f[j_step] = force
             mocap_x[:, 0] = carrier[j_step]
             b_qpos[j_step] = qpos
             b_qvel[j_step] = qvel
-            b_f[j_step] = force
             stepper.step()
             b_qacc[j_step] = qacc
+            if plant is not None:  # step n's strut states and applied force, from the plugin
+                plant.read(stepper, j_step, force=b_f, current=b_i, yield_force=b_y,
+                           generator=b_g if inductive else None, hysteresis=b_w if hysteretic else None,
+                           energy=b_e if chain is not None else None)
             if corners.single:
                 acceleration[:] = qacc[:, int(idof[0])]
                 np.subtract(acceleration, qacc[:, int(dsq[0])], out=wheel_acceleration)  # zt'' = zs'' - x''
@@ -758,9 +791,13 @@ def simulate(
             raise SimulationError(
                 f"simulation diverged between t = {t_start:.6g} and {t_end:.6g} s (non-finite state): "
                 f"{DIVERGENCE_ADVICE} (dt now {dt} s)")
-        # The force MuJoCo applied: the demand clamped to the actuator's range, as MuJoCo does.
-        applied = np.minimum(np.maximum(b_f[:n], force_low), force_high)
-        np.not_equal(applied, b_f[:n], out=b_sat[:n])
+        if plant is None:
+            # The force MuJoCo applied: the demand clamped to the actuator's range, as MuJoCo does.
+            applied = np.minimum(np.maximum(b_f[:n], force_low), force_high)
+            np.not_equal(applied, b_f[:n], out=b_sat[:n])
+        else:  # the plugin's force as MuJoCo applied it; saturated where it sits at the limit
+            applied = b_f[:n]
+            np.greater_equal(np.abs(applied), force_high, out=b_sat[:n])
         signals = strut_signals(
             corners, elemrd, zs=corners.body_point(bq[:, :, iq]), x=corners.per_strut(bq[:, :, isq]),
             v=corners.per_strut(bv[:, :, dsq]), acceleration=corners.body_point(ba[:, :, idof]),
@@ -789,7 +826,9 @@ def simulate(
 
     log = {name: np.concatenate(parts, axis=0) for name, parts in logs.items()} if record else None
     results = metrics.result()
-    if chain is not None:  # the loop's accounts over the metric window (per corner on the full car)
+    if plant is not None and chain is not None:  # the plugin loop's accounts, from its states
+        results.update(plant.accounts(stepper, config, nsim))
+    elif chain is not None:  # the loop's accounts over the metric window (per corner on the full car)
         results.update(energy.vehicle_accounts(chain, nc, nsim, u * (nsteps - first_metric_step) * dt))
     return Rollout(metrics=results, time=time, log=log, config=config,
                    controller=controller.describe(), seeds=seeds)

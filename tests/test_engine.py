@@ -151,48 +151,81 @@ def test_native_results_do_not_depend_on_the_chunk_size(monkeypatch):
 
 
 # -- the public entry (regen_mj.engine): the plugin wherever a law has a native form -------------
-def test_public_run_uses_the_plugin_for_native_laws_and_python_for_the_rest(monkeypatch):
-    """Catches `regen_mj.run` / `run_batch` stepping the numpy law for a shipped native law (the
-    20x path), or sending a Python-only law to the plugin: the engine each call reaches is
-    recorded, and the two engines' metrics agree to the documented rounding (docs/native.md)."""
+def test_public_run_puts_the_damper_in_the_plugin(monkeypatch):
+    """Catches `regen_mj.run` / `run_batch` stepping the numpy law (the 20x path, and a second
+    implementation on the stepping path): a shipped law runs inside the plugin, a Python law of
+    the current (ADD) in the Python loop on the plugin plant, and only an ideal force law on the
+    numpy engine; the loops each call reaches are recorded, and the plugin's metrics agree with
+    the numpy reference's to the documented rounding (docs/native.md)."""
     import regen_mj
     from regen_mj import engine
     from regen_mj.controllers import ADD
 
     reached = []
-    for module, name in ((native, "run"), (native, "run_batch"), (rollout, "run"), (rollout, "run_batch")):
-        original = getattr(module, name)
-        monkeypatch.setattr(module, name, lambda *a, _o=original, _n=f"{module.__name__}.{name}", **k:
-                            (reached.append(_n), _o(*a, **k))[1])
+    original = rollout.simulate
+    monkeypatch.setattr(rollout, "simulate", lambda *a, **k: (
+        reached.append("plugin loop" if k.get("plant") is not None else "numpy loop"), original(*a, **k))[1])
+    original_native = native.simulate
+    monkeypatch.setattr(native, "simulate", lambda *a, **k: (reached.append("plugin law"), original_native(*a, **k))[1])
     config = RunConfig(duration=2.0, warmup=0.5)
     vehicle = default_vehicle()
-    ours = regen_mj.run(paper_lqr(vehicle), config, vehicle, record=False).metrics_of()
-    reference = regen_mj.run(paper_lqr(vehicle), config, vehicle, record=False, engine="python").metrics_of()
-    regen_mj.run_batch(Skyhook(vehicle, c_sky=np.array([500.0, 2500.0])), config, vehicle, seeds=[0, 1])
-    regen_mj.run(ADD(vehicle), config, vehicle, record=False)
-    assert reached == ["regen_mj.native.run", "regen_mj.rollout.run", "regen_mj.native.run_batch",
-                       "regen_mj.rollout.run"]
+    regen_mj.run(paper_lqr(vehicle), config, vehicle, record=True)
+    regen_mj.run_batch(Skyhook(vehicle, c_sky=np.array([500.0, 2500.0])), config, vehicle, seeds=[0, 1], record=True)
+    ours = regen_mj.run(ADD(vehicle), config, vehicle, record=False).metrics_of()
+    reference = regen_mj.run(ADD(vehicle), config, vehicle, record=False, engine="python").metrics_of()
+    regen_mj.run(Skyhook(vehicle, active=True), config, vehicle, record=False)
+    assert reached == ["plugin law", "plugin law", "plugin loop", "numpy loop", "numpy loop"]
     for key, value in reference.items():
-        if isinstance(value, float) and value:
+        if isinstance(value, float) and abs(value) > 1e-12:
             assert abs(ours[key] / value - 1) < 1e-9, key
     assert engine.choose(Skyhook(vehicle, active=True)) == "python"  # ideal active: no ELEMRD
+    assert engine.choose(ADD(vehicle)) == "native"
+
+
+def test_python_laws_on_the_plugin_agree_with_the_numpy_reference():
+    """Catches the Python loop on the plugin plant reading a state a step late, on the wrong strut,
+    or missing the self-powered loop: Python laws of the current (ADD, preview LQR, a sensed LQR)
+    on the default and the self-powered vehicle, quarter car (single with a log, and batch) and
+    full car per axle, equal the numpy reference's metrics and log to 1e-9."""
+    from regen_mj.controllers import ADD, PreviewLQR
+    from regen_mj.params import load_vehicle
+    from regen_mj.sensors import Sensed, SensorSpec
+
+    config = RunConfig(duration=1.5, warmup=0.5)
+    for vehicle in (default_vehicle(), load_vehicle("self-powered")):
+        for make in (lambda v: ADD(v), lambda v: PreviewLQR(v),
+                     lambda v: Sensed(paper_lqr(v), SensorSpec(latency=1e-3))):
+            ours = native.run(make(vehicle), config, vehicle, record=True)
+            ref = rollout.run(make(vehicle), config, vehicle, record=True)
+            for key, value in ref.metrics_of().items():
+                if isinstance(value, float) and abs(value) > 1e-12:
+                    assert abs(ours.metrics_of()[key] / value - 1) < 1e-9, key
+            for name in ("force", "coil_current", "power_generated", "suspension_deflection"):
+                np.testing.assert_allclose(ours.log[name], ref.log[name], rtol=1e-9, atol=1e-9, err_msg=name)
+        batch = native.run_batch(ADD(vehicle), config, vehicle, seeds=[0, 1]).metrics
+        ref_batch = rollout.run_batch(ADD(vehicle), config, vehicle, seeds=[0, 1]).metrics
+        keep = {k: v for k, v in ref_batch.items() if np.all(np.abs(v) > 1e-12)}
+        worst, key = _max_relative(keep, {k: batch[k] for k in keep})
+        assert worst < 1e-9, key
+    params = default_full_car()
+    ours = native.run_full_car(per_axle(params, lambda axle, v: ADD(v)), config, params, record=False).metrics
+    ref = full_car_rollout.run_full_car(per_axle(params, lambda axle, v: ADD(v)), config, params, record=False).metrics
+    keep = {k: v for k, v in ref.items() if np.all(np.abs(v) > 1e-12)}
+    worst, key = _max_relative(keep, {k: ours[k] for k in keep})
+    assert worst < 1e-9, key
 
 
 def test_engine_refusals_name_the_value():
-    """Catches an unknown engine, or the plugin asked for a law it does not have, failing late or
-    with a raw exception instead of a ParameterError that says what is accepted."""
+    """Catches an unknown engine, or the plugin asked to run an ideal force law (no ELEMRD),
+    failing late or with a raw exception instead of a ParameterError saying what is accepted."""
     from regen_mj import engine
-    from regen_mj.controllers import ADD
     from regen_mj.params import ParameterError
-    from regen_mj.sensors import Sensed
 
     vehicle = default_vehicle()
     with pytest.raises(ParameterError, match="engine = 'gpu'"):
         engine.run(PassiveDamper(1500.0), RunConfig(duration=1.0), engine="gpu")
-    with pytest.raises(ParameterError, match="no native law .*constant-current"):
-        engine.run(ADD(vehicle), RunConfig(duration=1.0), vehicle, engine="native")
-    with pytest.raises(ParameterError, match="--sensor"):
-        engine.choose(Sensed(Skyhook(vehicle)), "native")
+    with pytest.raises(ParameterError, match="outputs a force and has no native law"):
+        engine.run(Skyhook(vehicle, active=True), RunConfig(duration=1.0), vehicle, engine="native")
     with pytest.raises(ParameterError, match="nthread"):
         engine.run_batch(PassiveDamper(1500.0), RunConfig(duration=1.0), nthread=-1)
 

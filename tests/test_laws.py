@@ -385,9 +385,8 @@ def test_new_laws_are_not_taken_for_linear_feedback():
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--controller", "add", "--engine", "native"], "has no native law"),
-    (["--controller", "lqr-kalman", "--engine", "native"], "use engine 'python'"),
-    (["--controller", "lqr", "--engine", "native", "--sensor-latency", "0.001"], "--engine python"),
+    # an ideal force law has no ELEMRD for the plugin to run (Python laws of the current run on it)
+    (["--controller", "skyhook", "--active", "--engine", "native"], "outputs a force and has no native law"),
     (["--controller", "lqr", "--sensor-noise", "tire_deflection=0.1"], "channel 'tire_deflection'"),
     (["--controller", "lqr", "--sensor-noise", "body_acceleration"], "CHANNEL=VALUE"),
     (["--controller", "lqr", "--sensor-latency", "0.0007"], "whole number of steps"),

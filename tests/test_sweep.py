@@ -223,8 +223,9 @@ def test_sigterm_then_kill_9_mid_sweep_then_resume(local_grid, tmp_path):
     ("[options]\nseed = 9223372036854775808\n", "accepted range is an integer from 0 to 9223372036854775807"),
     ("[grid]\nseed = {start = 9223372036854775807, count = 2}\n", "S + N - 1 <= 9223372036854775807"),
     ("[options]\nsensor-noise = \"body_acceleration=0.1\"\nsensor-seed = 9223372036854775808\n", "sensor seed"),
-    # a law without a native form on the native engine was refused only after --out was made
-    ("[options]\ncontroller = \"add\"\nengine = \"native\"\n", "controller 'add' has no native law"),
+    # a force law without a native form on the native engine was refused only after --out was made
+    ("[options]\ncontroller = \"skyhook\"\nactive = true\nengine = \"native\"\n",
+     "controller 'skyhook' outputs a force and has no native law"),
 ])
 def test_bad_spec_exits_2_before_any_work(tmp_path, capsys, text, message):
     """Catches a spec error found only after runs started (or reported as a traceback): each
