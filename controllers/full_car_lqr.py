@@ -16,14 +16,13 @@ from __future__ import annotations
 
 from typing import Any
 
-import control
 import numpy as np
 
 from regen_mj.full_car import FullCarParams, build_full_car, corner_map, default_full_car, linearise
 from regen_mj.params import ParameterError, VehicleParams
 from regen_mj.semiactive import SemiActiveController, check_parameter
 
-from .lqr import paper_weights
+from .lqr import solve_lqr, lqr_numerics, paper_weights
 
 WARP_FORCE_WEIGHT = 1.0
 """Weight of the warp force pattern in R, relative to the quarter car's q1 / ms^2 (see
@@ -54,20 +53,18 @@ def full_car_lqr_gain(params: FullCarParams, q1: float, q2: float, q3: float
     acc_rows = a[nv:][fcm.body_dof]  # d(body qacc)/dx, (3, 14)
     cy = np.vstack([e @ acc_rows, select_susp, e @ select_body - select_susp])
     dy = np.vstack([e @ b[nv:][fcm.body_dof], np.zeros((8, 4))])
-    q0 = np.diag([q1] * 4 + [q2] * 4 + [q3] * 4)
-    q, r, n = cy.T @ q0 @ cy, dy.T @ q0 @ dy, cy.T @ q0 @ dy
-    q, r = 0.5 * (q + q.T), 0.5 * (r + r.T)  # exact symmetry, lost in rounding
-    # The four forces move the 3-DOF body only in three patterns: the warp pattern (+ - - +)
-    # accelerates no body point, so R has rank 3. The warp pattern gets the weight it would have
-    # if the body were four point masses (q1 / ms^2, the quarter car's R), so warp forces are not
-    # free (a free warp force gave gains of 5e5 N/m that the semi-active layer cannot realise).
-    ms = float(np.min(params.corner_sprung_mass))
-    warp = np.array([1.0, -1.0, -1.0, 1.0]) / 2.0
-    r = r + WARP_FORCE_WEIGHT * q1 / ms**2 * np.outer(warp, warp)
-    try:
-        k, _, poles = control.lqr(a, b, q, r, n)
-    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
-        raise ParameterError(f"full-car LQR weights q1={q1!r}, q2={q2!r}, q3={q3!r}: no stabilising gain ({exc})") from None
+    with lqr_numerics("full-car LQR", q1, q2, q3):
+        q0 = np.diag([q1] * 4 + [q2] * 4 + [q3] * 4)
+        q, r, n = cy.T @ q0 @ cy, dy.T @ q0 @ dy, cy.T @ q0 @ dy
+        q, r = 0.5 * (q + q.T), 0.5 * (r + r.T)  # exact symmetry, lost in rounding
+        # The four forces move the 3-DOF body only in three patterns: the warp pattern (+ - - +)
+        # accelerates no body point, so R has rank 3. The warp pattern gets the weight it would have
+        # if the body were four point masses (q1 / ms^2, the quarter car's R), so warp forces are not
+        # free (a free warp force gave gains of 5e5 N/m that the semi-active layer cannot realise).
+        ms = float(np.min(params.corner_sprung_mass))
+        warp = np.array([1.0, -1.0, -1.0, 1.0]) / 2.0
+        r = r + WARP_FORCE_WEIGHT * q1 / ms**2 * np.outer(warp, warp)
+        k, _, poles = solve_lqr("full-car LQR", q1, q2, q3, a, b, q, r, n)
     return np.asarray(k, dtype=float), g, np.asarray(poles)
 
 

@@ -10,9 +10,11 @@ and the ideal force ``F_ideal = -K X``. The controller observes the full state
 
 from __future__ import annotations
 
+import contextlib
 import tomllib
+import warnings
 from importlib import resources
-from typing import Any
+from typing import Any, Iterator
 
 import control
 import numpy as np
@@ -32,6 +34,40 @@ def weighting_matrices(car: QuarterCarParams, q1: float, q2: float, q3: float
     return ss.C.T @ q0 @ ss.C, ss.D.T @ q0 @ ss.D, ss.C.T @ q0 @ ss.D
 
 
+@contextlib.contextmanager
+def lqr_numerics(what: str, q1: float, q2: float, q3: float) -> Iterator[None]:
+    """Turn numpy's floating-point trouble inside the block (weights so large that the cost
+    matrices or the Riccati solution overflow: q1 = 1e308) into the one-line ParameterError,
+    instead of overflow warnings printed before it."""
+    try:
+        with np.errstate(all="raise", under="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            yield
+    except (ArithmeticError, RuntimeWarning) as exc:
+        raise ParameterError(
+            f"{what} weights q1={q1!r}, q2={q2!r}, q3={q3!r}: no stabilising gain (the cost matrices "
+            f"or the Riccati solution leave the range of double-precision numbers: {exc}); accepted "
+            "are finite weights > 0 small enough for the cost matrices Q = C' diag(q1, q2, q3) C "
+            "and the gain to be finite") from None
+
+
+def solve_lqr(what: str, q1: float, q2: float, q3: float, a, b, q, r, n) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """python-control's ``lqr(A, B, Q, R, N)``; ParameterError naming the weights if it fails or
+    a matrix or the gain is not finite."""
+    weights = f"{what} weights q1={q1!r}, q2={q2!r}, q3={q3!r}"
+    if not all(np.all(np.isfinite(m)) for m in (q, r, n)):
+        raise ParameterError(f"{weights}: no stabilising gain (the cost matrices overflow); accepted "
+                             "are finite weights > 0 small enough for the cost matrices to be finite")
+    try:
+        k, s, poles = control.lqr(a, b, q, r, n)
+    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
+        raise ParameterError(f"{weights}: no stabilising gain ({exc})") from None
+    if not (np.all(np.isfinite(k)) and np.all(np.isfinite(poles))):
+        raise ParameterError(f"{weights}: no stabilising gain (the gain is not finite); accepted are "
+                             "finite weights > 0 small enough for the gain to be finite")
+    return k, s, poles
+
+
 def lqr_gain(car: QuarterCarParams, q1: float, q2: float, q3: float
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(K (1, 4) [N s/m, N s/m, N/m, N/m], S (4, 4) Riccati solution, closed-loop poles (4,)).
@@ -39,11 +75,9 @@ def lqr_gain(car: QuarterCarParams, q1: float, q2: float, q3: float
     ``U = F = -K X`` minimises the paper's J. Raises ParameterError if no stabilising solution exists.
     """
     ss = state_space(car)
-    q, r, n = weighting_matrices(car, q1, q2, q3)
-    try:
-        k, s, poles = control.lqr(ss.A, ss.B, q, r, n)
-    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
-        raise ParameterError(f"LQR weights q1={q1!r}, q2={q2!r}, q3={q3!r}: no stabilising gain ({exc})") from None
+    with lqr_numerics("LQR", q1, q2, q3):
+        q, r, n = weighting_matrices(car, q1, q2, q3)
+        k, s, poles = solve_lqr("LQR", q1, q2, q3, ss.A, ss.B, q, r, n)
     poles = np.asarray(poles)
     # A weight set that leaves a mode out of the cost (q2 = 0: the body may float on a cancelled
     # spring at no cost) gives a gain with a pole on the imaginary axis, which python-control

@@ -16,9 +16,12 @@ paper's printed filter; see `regen_mj.road`). With n1 = 0 the road velocity zr' 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import numbers
+import warnings
 from dataclasses import dataclass
+from typing import Iterator
 
 import numpy as np
 import scipy.linalg
@@ -107,6 +110,42 @@ def _check_speed(speed: float) -> float:
     if not (isinstance(speed, numbers.Real) and math.isfinite(speed) and speed > 0):
         raise ParameterError(f"speed = {speed!r}: accepted range is a finite number > 0 [m/s]")
     return float(speed)
+
+
+@contextlib.contextmanager
+def _solvable(car: QuarterCarParams) -> Iterator[None]:
+    """Numerical trouble inside the block (numpy's overflow, scipy's warnings that the Lyapunov
+    solution was perturbed or the integral did not converge, a negative variance) becomes one
+    ParameterError naming the car's modes, instead of warnings followed by numbers or a traceback:
+    a 1e12 N/m tire or a 1e-9 kg body leaves the range the double-precision theory solves."""
+    try:
+        with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"), \
+                warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # numpy's, scipy's LinAlgWarning
+            warnings.simplefilter("error", UserWarning)  # scipy's IntegrationWarning
+            yield
+    except ParameterError:
+        raise
+    except (ArithmeticError, RuntimeWarning, UserWarning, ValueError, np.linalg.LinAlgError) as exc:
+        try:
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                modes = " and ".join(f"{f:.4g}" for f in modal_frequencies(car)) + " Hz"
+        except Exception:
+            modes = "not computable"
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise ParameterError(
+            f"the quarter car (sprung_mass {car.sprung_mass:g} kg, unsprung_mass {car.unsprung_mass:g} kg, "
+            f"spring_stiffness {car.spring_stiffness:g} N/m, tire_stiffness {car.tire_stiffness:g} N/m; "
+            f"modes {modes}) is beyond what the linear theory solves in double precision ({reason}); "
+            "accepted is a car whose stationary solution is finite and well conditioned (the default "
+            "car: modes 1.1 and 11.8 Hz)") from None
+
+
+def _checked_variance(var: np.ndarray) -> np.ndarray:
+    if not (np.all(np.isfinite(var)) and np.all(var >= 0)):
+        raise FloatingPointError(f"variances {np.asarray(var).tolist()} are not finite numbers >= 0")
+    return var
 
 
 def state_space(car: QuarterCarParams) -> StateSpace:
@@ -223,16 +262,17 @@ def stationary_rms(
     Output variances are ``diag(C P C^T)`` with P from `stationary_covariance`; the mean
     dissipated power is ``c E[v^2]`` [W].
     """
-    system, p = _solve(car, damping, road, speed)
-    var = np.einsum("ij,jk,ik->i", system.C, p, system.C)
-    rms = dict(zip(OUTPUTS, np.sqrt(var).tolist()))
-    return StationaryResult(
-        sma_rms=rms["sma"],
-        dtl_rms=rms["dtl"],
-        sws_rms=rms["sws"],
-        velocity_rms=rms["velocity"],
-        power_dissipated_mean=float(damping) * rms["velocity"] ** 2,
-    )
+    with _solvable(car):
+        system, p = _solve(car, damping, road, speed)
+        var = _checked_variance(np.einsum("ij,jk,ik->i", system.C, p, system.C))
+        rms = dict(zip(OUTPUTS, np.sqrt(var).tolist()))
+        return StationaryResult(
+            sma_rms=rms["sma"],
+            dtl_rms=rms["dtl"],
+            sws_rms=rms["sws"],
+            velocity_rms=rms["velocity"],
+            power_dissipated_mean=float(damping) * rms["velocity"] ** 2,
+        )
 
 
 def feedback_stationary_rms(
@@ -250,18 +290,19 @@ def feedback_stationary_rms(
     if k.shape != (1, 4) or not np.all(np.isfinite(k)):
         raise ParameterError(f"gain of shape {np.shape(gain)}: accepted is K, 4 finite numbers "
                              "[N s/m, N s/m, N/m, N/m] on [zs', zt', zs - zt, zt - zr]")
-    system = _closed_loop(car, -k, road, speed)
-    slowest = float(np.max(np.linalg.eigvals(system.A).real))
-    if not slowest < 0:
-        raise ParameterError(f"gain {k[0].tolist()}: the closed loop is not asymptotically stable "
-                             f"(slowest pole {slowest:.3g} 1/s), so no stationary response exists")
-    p = scipy.linalg.solve_continuous_lyapunov(system.A, -system.G @ system.G.T)
-    p = 0.5 * (p + p.T)
-    var = np.einsum("ij,jk,ik->i", system.C, p, system.C)
-    rms = dict(zip(OUTPUTS, np.sqrt(var).tolist()))
-    force = np.zeros((1, system.n_states))
-    force[0, :4] = -k[0]
-    power = float((force @ p @ system.C[OUTPUTS.index("velocity")]).item())  # E[F v]
+    with _solvable(car):
+        system = _closed_loop(car, -k, road, speed)
+        slowest = float(np.max(np.linalg.eigvals(system.A).real))
+        if not slowest < 0:
+            raise ParameterError(f"gain {k[0].tolist()}: the closed loop is not asymptotically stable "
+                                 f"(slowest pole {slowest:.3g} 1/s), so no stationary response exists")
+        p = scipy.linalg.solve_continuous_lyapunov(system.A, -system.G @ system.G.T)
+        p = 0.5 * (p + p.T)
+        var = _checked_variance(np.einsum("ij,jk,ik->i", system.C, p, system.C))
+        rms = dict(zip(OUTPUTS, np.sqrt(var).tolist()))
+        force = np.zeros((1, system.n_states))
+        force[0, :4] = -k[0]
+        power = float((force @ p @ system.C[OUTPUTS.index("velocity")]).item())  # E[F v]
     return StationaryResult(sma_rms=rms["sma"], dtl_rms=rms["dtl"], sws_rms=rms["sws"],
                             velocity_rms=rms["velocity"], power_dissipated_mean=power)
 
@@ -423,7 +464,8 @@ def spectral_statistics(
             h = h * wk_response(f)
         return 2.0 * abs(h) ** 2
 
-    corners = [road.cutoff_spatial_frequency * speed, *modal_frequencies(car).tolist()]
+    with _solvable(car):
+        corners = [road.cutoff_spatial_frequency * speed, *modal_frequencies(car).tolist()]
     if weighting == "wk":
         corners += [WK_HIGH_PASS_HZ, WK_STEP_LOW_HZ, WK_STEP_HIGH_HZ, WK_TRANSITION_HZ, WK_LOW_PASS_HZ]
     edges = sorted({1e-6, 1e3, 1e6, 1e12, *[c for c in corners if 1e-6 < c < 1e3]})
@@ -436,8 +478,10 @@ def spectral_statistics(
             total += value
         return total
 
-    return SpectralResult(output=output, weighting=weighting, mean_square=integrate(1),
-                          spectrum_square_integral=integrate(2))
+    with _solvable(car):
+        mean_square, square_integral = _checked_variance(np.array([integrate(1), integrate(2)]))
+    return SpectralResult(output=output, weighting=weighting, mean_square=float(mean_square),
+                          spectrum_square_integral=float(square_integral))
 
 
 def stationary_wk_rms(car: QuarterCarParams, damping: float, road: RoadSpec, speed: float) -> float:

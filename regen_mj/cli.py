@@ -17,7 +17,7 @@ from typing import Sequence
 
 from . import interrupts
 from .errors import OutputError, RegenMjError
-from .params import ParameterError, default_vehicle, load_vehicle
+from .params import ParameterError
 from .cli_options import (  # noqa: F401  (re-exported: the old names regen_mj.cli.<name> stay valid)
     add_controller_options as _add_controller_options, add_run_command, add_force as _add_force, add_mr_model as _add_mr_model,
     add_outputs as _add_outputs, add_quiet as _add_quiet, add_road as _add_road,
@@ -26,7 +26,7 @@ from .cli_options import (  # noqa: F401  (re-exported: the old names regen_mj.c
     CONTROLLER_OPTIONS, damping_of, elemrd_for_load as _elemrd_for_load, FULL_CAR_ONLY, integer_at_least,
     MAX_THREADS as _MAX_THREADS, native_runner as _engine, nonnegative as _nonnegative, positive as _positive,
     refuse_unused_elemrd as _refuse_unused_elemrd, road_spec as _road_spec, run_config as _run_config,
-    seed as _seed, vehicle_of as _vehicle, vehicle_tables as _vehicle_tables, with_mr_model as _with_mr_model,
+    seed as _seed, vehicle_file as _vehicle_file, vehicle_of as _vehicle, vehicle_tables as _vehicle_tables, with_mr_model as _with_mr_model,
 )
 from .cli_output import (  # noqa: F401  (re-exported: the old names regen_mj.cli.<name> stay valid)
     describe_run as _describe_run, dumps as _dumps, fmt as _fmt, print_report, REPORT_UNITS, ROWS,
@@ -287,7 +287,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_rig(args: argparse.Namespace) -> int:
     from .rig import plot_loops, run_rig
 
-    vehicle = load_vehicle(args.vehicle) if args.vehicle else default_vehicle()
+    vehicle = _vehicle_file(args)  # refused if degenerate, as for run (regen_mj.stability.check_car)
     params = _with_mr_model(args, _elemrd_for_load(args, vehicle, "open"))
     for current in args.current:
         _check_current(current, vehicle)
@@ -322,7 +322,7 @@ def cmd_analytic(args: argparse.Namespace) -> int:
         return cmd_analytic_full_car(args)
     from .analysis import analytic_report
 
-    vehicle = load_vehicle(args.vehicle) if args.vehicle else default_vehicle()
+    vehicle = _vehicle_file(args)  # refused if degenerate, as for run (regen_mj.stability.check_car)
     report = analytic_report(vehicle.car, damping_of(args, vehicle), _road_spec(args), args.speed,
                              modes=args.modes)
     from .analysis import stationary_wk_rms

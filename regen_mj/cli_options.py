@@ -218,8 +218,19 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
                 add_quiet(command)
 
 
-def vehicle_of(args: argparse.Namespace) -> VehicleParams:
+def vehicle_file(args: argparse.Namespace) -> VehicleParams:
+    """--vehicle (a shipped name or a file), else the default vehicle; a car whose static loads,
+    deflections or modes are not finite numbers > 0 is refused (`regen_mj.stability.check_car`):
+    what every quarter-car command reads."""
+    from .stability import check_vehicle
+
     vehicle = load_vehicle(args.vehicle) if getattr(args, "vehicle", None) else default_vehicle()
+    check_vehicle(vehicle)
+    return vehicle
+
+
+def vehicle_of(args: argparse.Namespace) -> VehicleParams:
+    vehicle = vehicle_file(args)
     elemrd = elemrd_for_load(args, vehicle, "matched")
     if getattr(args, "generator", None):
         from .files import check_input_file

@@ -133,11 +133,23 @@ def connect_timeout() -> float:
     return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"), "s"))
 
 
+# Dask's own log records (a worker lost, a reconnect, and, when the scheduler goes, the client's
+# cancelled reconnect logged at ERROR with a 30-line traceback) would come before the command's
+# one-line error: the commands report what matters, so nothing of Dask's logging is shown.
+_SILENT = logging.CRITICAL + 1
+_DASK_LOGGERS = ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker",
+                 "distributed.core", "distributed.client", "distributed.comm", "distributed.batched",
+                 "distributed.utils", "distributed.deploy", "distributed.process", "tornado",
+                 "tornado.application", "tornado.general")
+
+
 def _quiet_logs() -> None:
-    # Dask logs every worker loss and reconnect at WARNING; the commands report what matters.
-    for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker",
-                 "distributed.core", "distributed.client"):
-        logging.getLogger(name).setLevel(logging.ERROR)
+    """Silence Dask's (and its Tornado's) loggers in this process, those created later included
+    (a child without a level of its own takes its parent's)."""
+    names = set(_DASK_LOGGERS) | {name for name in logging.root.manager.loggerDict
+                                  if name.startswith(("distributed.", "tornado."))}
+    for name in names:
+        logging.getLogger(name).setLevel(_SILENT)
 
 
 @contextlib.contextmanager

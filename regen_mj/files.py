@@ -3,8 +3,8 @@
 Inputs (`check_input_file`) must be regular files that can be opened: a folder, a FIFO (which
 would block the reader forever), a device or an over-long name is refused with one line.
 
-Outputs are checked before the run (`check_output_file`, `check_output_dir`): the folder must
-exist and accept a new file (probed by creating one: ``os.access`` says yes to root on a
+Outputs are checked before the run (`check_output_file`, `check_output_dir`): the folder a file
+or a new output folder goes into must exist (it is never created) and accept a new file (probed by creating one: ``os.access`` says yes to root on a
 read-only mount), and an existing output is refused unless ``--force`` is given. A folder of
 outputs is only ever reused for the same command's outputs: a folder holding other files is
 refused even with ``--force``, so new files are never mixed into unrelated old ones.
@@ -90,13 +90,18 @@ def _probe(folder: Path, option: str, path: str | os.PathLike) -> None:
     probe.unlink(missing_ok=True)
 
 
+def _missing_folder(option: str, path: str | os.PathLike, parent: Path) -> str:
+    return (f"{option} {_quoted(path)}: folder {str(parent)!r} does not exist (output folders are "
+            "never created: make it first); not written")
+
+
 def check_output_file(path: str | os.PathLike, option: str, suffixes: Iterable[str] | None = None,
                       *, force: bool = False) -> Path:
     """Check an output file before any computation.
 
-    ParameterError: a suffix not in ``suffixes``, a folder that does not exist. OutputError: the
-    folder does not take new files, the file exists (without ``force``), or something that is
-    not a regular file is in its place (a folder, a FIFO, a device: never written to).
+    ParameterError: a suffix not in ``suffixes``. OutputError (exit 4): the folder does not exist
+    or does not take new files, the file exists (without ``force``), or something that is not a
+    regular file is in its place (a folder, a FIFO, a device: never written to).
     """
     out = Path(path)
     suffixes = tuple(suffixes or ())
@@ -104,8 +109,10 @@ def check_output_file(path: str | os.PathLike, option: str, suffixes: Iterable[s
         raise ParameterError(f"{option} {_quoted(path)}: accepted file types are {', '.join(suffixes)}")
     try:
         parent = out.resolve().parent if out.name else out.resolve()
+        if not parent.exists():
+            raise OutputError(_missing_folder(option, path, parent))
         if not parent.is_dir():
-            raise ParameterError(f"{option} {_quoted(path)}: folder does not exist")
+            raise OutputError(f"{option} {_quoted(path)}: {str(parent)!r} is not a folder; not written")
         if out.is_dir():
             raise OutputError(f"{option} {_quoted(path)}: is a folder, not a file; not written")
         exists = os.path.lexists(out)
@@ -125,10 +132,11 @@ def check_output_dir(path: str | os.PathLike, option: str, *, command: str,
 
     A new or empty folder is accepted. A non-empty one is accepted only with ``force`` and only if
     it holds ``marker`` (a file ``command`` always writes, or one of several: so it is an earlier
-    output of the same command); a folder of other files is refused even with ``force``. The folder, or the nearest
-    existing folder above a new one, must take new files (OutputError otherwise). A file in the
-    folder's place, or in the place of a folder above it, is an OutputError too (exit 4, as for
-    any output that cannot be written; never replaced, even with ``force``).
+    output of the same command); a folder of other files is refused even with ``force``. The folder,
+    or for a new one its parent, must exist and take new files (OutputError otherwise: a missing
+    parent is never created, ``--out /no/such/dir/results`` is refused before any work). A file
+    in the folder's place, or in its parent's, is an OutputError too (exit 4, as for any output
+    that cannot be written; never replaced, even with ``force``).
     """
     out = Path(path)
     try:
@@ -147,14 +155,15 @@ def check_output_dir(path: str | os.PathLike, option: str, *, command: str,
                                   "pass --force to overwrite it")
             _probe(out, option, path)
             return out
-        ancestor = out.resolve().parent
-        while not ancestor.exists():
-            ancestor = ancestor.parent
+        parent = out.resolve().parent
+        exists = parent.exists()
     except OSError as exc:
         raise ParameterError(f"{option} {_quoted(path)}: {exc.strerror}") from None
-    if not ancestor.is_dir():
-        raise OutputError(f"{option} {_quoted(path)}: {str(ancestor)!r} is not a folder; not written")
-    _probe(ancestor, option, path)
+    if not exists:
+        raise OutputError(_missing_folder(option, path, parent))
+    if not parent.is_dir():
+        raise OutputError(f"{option} {_quoted(path)}: {str(parent)!r} is not a folder; not written")
+    _probe(parent, option, path)
     return out
 
 

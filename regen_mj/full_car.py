@@ -302,6 +302,14 @@ def max_timestep(params: FullCarParams) -> float:
     return linear_mode_limits(mass_matrix(params), engaged_stiffness_matrix(params))["dt_modes"]
 
 
+def check_full_car(params: FullCarParams) -> None:
+    """ParameterError unless the full car's static loads, deflections and modes are finite numbers
+    > 0 (`regen_mj.stability.check_car`, the quarter car's check)."""
+    from .stability import check_car
+
+    check_car(params, lambda: (mass_matrix(params), engaged_stiffness_matrix(params)), what="the full car")
+
+
 def check_timestep(dt: float, params: FullCarParams, damping: float | None = None) -> None:
     """Raise ParameterError unless ``dt`` integrates every mode of the full car: its seven undamped
     modes (with every fitted bump stop engaged, the stiffest state) and, with ``damping`` [N s/m]

@@ -40,13 +40,23 @@ def _file_sets(path: str | None, table_path: tuple[str, ...], key: str) -> bool:
     return isinstance(table, dict) and key in table
 
 
+def full_car_file(args: argparse.Namespace):
+    """FullCarParams of --vehicle (a shipped name or a file), else the default full car; a car
+    whose static loads, deflections or modes are not finite numbers > 0 is refused
+    (`regen_mj.full_car.check_full_car`)."""
+    from .full_car import check_full_car, default_full_car, load_full_car
+
+    params = load_full_car(args.vehicle) if getattr(args, "vehicle", None) else default_full_car()
+    check_full_car(params)
+    return params
+
+
 def full_car_params(args: argparse.Namespace):
     """FullCarParams from --vehicle (if any), with --load and --damping applied like the quarter car's:
     an option given on the command line wins over the file, the file over the defaults."""
-    from .full_car import default_full_car, load_full_car
     from .params import elemrd_params_for_load
 
-    params = load_full_car(args.vehicle) if getattr(args, "vehicle", None) else default_full_car()
+    params = full_car_file(args)
     load = getattr(args, "load", None)
     if load is not None:
         params = dataclasses.replace(params, elemrd=elemrd_params_for_load(load, params.elemrd))
@@ -172,9 +182,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_analytic(args: argparse.Namespace) -> int:
     """``regen-mj analytic --model full_car [--modes]``: the 7-DOF modes (theory and MuJoCo)."""
     from . import cli_output
-    from .full_car import default_full_car, load_full_car, modes_report
+    from .full_car import modes_report
 
-    params = load_full_car(args.vehicle) if args.vehicle else default_full_car()
+    params = full_car_file(args)
     report = modes_report(params)
     report["static_tire_load"] = params.static_tire_load.tolist()
     report["static_suspension_deflection"] = params.static_suspension_deflection.tolist()

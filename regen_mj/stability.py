@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from typing import Iterator, Sequence
+from typing import Callable, Iterator, Sequence
 
 import mujoco
 import numpy as np
@@ -117,6 +117,48 @@ def quarter_car_matrices(car) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ks = car.spring_stiffness + (car.bump_stop_stiffness if getattr(car, "bump_stop", False) else 0.0)
     unit = np.array([[1.0, -1.0], [-1.0, 1.0]])
     return np.diag([ms, mt]), np.array([[ks, -ks], [-ks, ks + kt]]), unit
+
+
+DEGENERATE = ("accepted is a car whose static tire loads, static deflections and natural frequencies "
+              "are finite numbers > 0 (masses, stiffnesses and inertias far inside the range of "
+              "double-precision numbers)")
+"""What `check_car` says is accepted."""
+
+
+def check_car(car, matrices: Callable[[], tuple[np.ndarray, np.ndarray]], *, what: str) -> None:
+    """ParameterError unless the static tire loads, static suspension and tire deflections
+    (``car.static_tire_load`` etc., a number or one per corner) and the undamped natural
+    frequencies of ``matrices()`` (M, K) are finite numbers > 0.
+
+    A car beyond that (a 1e308 kg body: its weight overflows to inf) cannot be simulated or
+    solved; every command that reads a vehicle refuses it here, before any work, with one line
+    (the MuJoCo run failed with a divergence, the plugin with a NaN bias, the theory printed
+    numbers after numpy's warnings)."""
+    with np.errstate(all="ignore"):
+        for quantity, unit in (("static_tire_load", "N"), ("static_suspension_deflection", "m"),
+                               ("static_tire_deflection", "m")):
+            value = np.asarray(getattr(car, quantity), dtype=float)
+            if not (np.all(np.isfinite(value)) and np.all(value > 0)):
+                shown = ", ".join(f"{v:.4g}" for v in np.atleast_1d(value))
+                raise ParameterError(f"{what}: its {quantity.replace('_', ' ')} is {shown} {unit}; {DEGENERATE}")
+        try:
+            mass, stiffness = matrices()
+            omega2 = scipy.linalg.eigh(np.asarray(stiffness, dtype=float), np.asarray(mass, dtype=float),
+                                       eigvals_only=True)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise ParameterError(f"{what}: its natural frequencies cannot be computed ({exc}); "
+                                 f"{DEGENERATE}") from None
+        frequency = np.sqrt(np.abs(omega2)) / (2.0 * math.pi)
+    if not (np.all(np.isfinite(omega2)) and np.all(omega2 > 0) and np.all(np.isfinite(frequency))
+            and np.all(frequency > 0)):
+        shown = ", ".join(f"{f:.4g}" if w >= 0 else "imaginary" for f, w in zip(frequency, omega2))
+        raise ParameterError(f"{what}: its natural frequencies are {shown} Hz; {DEGENERATE}")
+
+
+def check_vehicle(vehicle) -> None:
+    """`check_car` for a quarter-car `VehicleParams` (or its `QuarterCarParams`)."""
+    car = getattr(vehicle, "car", vehicle)
+    check_car(car, lambda: quarter_car_matrices(car)[:2], what="the quarter car")
 
 
 def strut_damping_rate(controller, elemrd) -> float | None:

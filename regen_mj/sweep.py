@@ -985,11 +985,24 @@ def _done_keys(parts: Path, plan_: Plan) -> set[str]:
 _LOST = ("CancelledError", "FutureCancelledError", "CommClosedError", "StreamClosedError")
 
 
+def _lost_cluster(exc: BaseException) -> ServiceError | None:
+    """The one-line ServiceError for Dask's report of a lost task, scheduler or connection, None
+    for anything else (a task's own error, raised again as it is)."""
+    detail = " ".join(str(exc).split()) or "no detail"  # one line, whatever Dask's text holds
+    if type(exc).__name__ == "KilledWorker":
+        return ServiceError(f"--dask: a sweep task was lost with {exc.__class__.__name__} "
+                            f"({detail}); the finished parts are kept, run again to resume")
+    if type(exc).__name__ in _LOST or isinstance(exc, (OSError, TimeoutError)):
+        return ServiceError(f"--dask: the connection to the scheduler was lost ({type(exc).__name__}: "
+                            f"{detail}); the finished parts are kept, run again to resume")
+    return None
+
+
 def _run_on_dask(client, tasks: list[list[Item]], nthread: int,
                  finished: Callable[[dict[str, Any], int, str], None]) -> int:
     """Submit every task to the cluster; write each part as its task finishes. Returns the
     worker count. A task that keeps killing workers (Dask's KilledWorker) or a lost scheduler
-    is a ServiceError (the finished parts are kept)."""
+    is a ServiceError (the finished parts are kept), whichever Dask call notices it first."""
     from distributed import as_completed
 
     from .distributed import checked_call, reschedules, task_context, worker_count
@@ -997,26 +1010,32 @@ def _run_on_dask(client, tasks: list[list[Item]], nthread: int,
     expected = task_context()
     session = uuid.uuid4().hex[:8]
     futures = []
+
+    def dask_call(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except Exception as exc:
+            lost = _lost_cluster(exc)
+            if lost is None:
+                raise
+            raise lost from None
+
     try:
         for task in tasks:
             digest = hashlib.sha256(repr([item.rows for item in task]).encode()).hexdigest()[:16]
-            futures.append(client.submit(checked_call, expected, compute_task, task, nthread,
-                                         key=f"regen-mj-sweep-{digest}-{session}", pure=False))
-        workers = worker_count(client)
-        for future in as_completed(futures):
-            try:
-                result = future.result()
-            except Exception as exc:
-                if type(exc).__name__ == "KilledWorker":
-                    raise ServiceError(f"--dask: a sweep task was lost with {exc.__class__.__name__} "
-                                       f"({exc}); the finished parts are kept, run again to resume") from None
-                if type(exc).__name__ in _LOST or isinstance(exc, (OSError, TimeoutError)):
-                    raise ServiceError(f"--dask: the connection to the scheduler was lost ({type(exc).__name__}: "
-                                       f"{exc}); the finished parts are kept, run again to resume") from None
-                raise
-            who = client.who_has(future).get(future.key, ())
+            futures.append(dask_call(client.submit, checked_call, expected, compute_task, task, nthread,
+                                     key=f"regen-mj-sweep-{digest}-{session}", pure=False))
+        workers = dask_call(worker_count, client)
+        completed = dask_call(as_completed, futures)
+        while True:
+            future = dask_call(next, completed, None)
+            if future is None:
+                break
+            result = dask_call(future.result)
+            who = dask_call(client.who_has, future).get(future.key, ())
             finished(result, reschedules(client, future.key), ",".join(who) or "?")
-            future.release()
+            with contextlib.suppress(Exception):  # a scheduler gone now shows at the next call
+                future.release()
     finally:
         with contextlib.suppress(Exception):  # a lost scheduler cannot cancel: the client closes anyway
             client.cancel(futures)

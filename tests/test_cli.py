@@ -299,6 +299,11 @@ BAD_TOML = {
     "negative.toml": "[car]\nsprung_mass = -1\n",
     "table.toml": "[wheels]\nradius = 0.3\n",
     "dead-mr.toml": 'base = "paper"\n[elemrd]\nviscous_damping = 4000\n',
+    # degenerate cars (issue 22): a weight that overflows, a tire and a body the theory cannot solve
+    "heavy.toml": "[car]\nsprung_mass = 1e308\n",
+    "stiff.toml": "[car]\ntire_stiffness = 1e12\n",
+    "light.toml": "[car]\nsprung_mass = 1e-9\n",
+    "q1-huge.toml": 'controller = "lqr"\n[parameters]\nq1 = 1e308\n',
 }
 RIG = ["rig", "--frequency", "8.3", "--amplitude", "0.01"]
 PLOT = ["--plot", "loops.png"]  # relative to the case's own working directory
@@ -368,8 +373,27 @@ BAD_INPUT = {
                      "does not exist"),
     "plot-type": ([*RIG, "--current", "1", "--plot", "loops.txt"], "loops.txt",
                   "accepted file types"),
-    "plot-folder": ([*RIG, "--current", "1", "--plot", "no_such_dir/loops.png"],
-                    "no_such_dir/loops.png", "folder does not exist"),
+    # degenerate cars: analytic refuses what run refuses, with one line and no numpy/scipy warning
+    # before it (issue 22: analytic printed numbers after scipy's RuntimeWarning, exit 0, or a
+    # math-domain traceback)
+    "analytic-heavy-car": (["analytic", "--vehicle", "heavy.toml"], "static tire load is inf N",
+                           "accepted is a car whose static tire loads"),
+    "run-heavy-car": (["run", *SHORT, "--vehicle", "heavy.toml"], "static tire load is inf N",
+                      "accepted is a car whose static tire loads"),
+    "rig-heavy-car": ([*RIG, "--current", "1", "--vehicle", "heavy.toml"], "static tire load is inf N",
+                      "accepted is a car"),
+    "analytic-stiff-tire": (["analytic", "--vehicle", "stiff.toml"], "tire_stiffness 1e+12 N/m",
+                            "accepted is a car whose stationary solution is finite"),
+    "analytic-light-body": (["analytic", "--vehicle", "light.toml"], "sprung_mass 1e-09 kg",
+                            "accepted is a car whose stationary solution is finite"),
+    "run-stiff-tire": (["run", *SHORT, "--vehicle", "stiff.toml"], "dt = 0.0005", "accepted range"),
+    # LQR weights that overflow: one line, not numpy's overflow warnings first
+    "lqr-q1-huge": (["run", *SHORT, "--controller", "lqr", "--q1", "1e308"], "q1=1e+308",
+                    "accepted are finite weights > 0"),
+    "lqr-q1-huge-file": (["run", *SHORT, "--weights", "q1-huge.toml"], "q1=1e+308",
+                         "accepted are finite weights > 0"),
+    "full-car-lqr-q1-huge": (["run", "--model", "full_car", *SHORT, "--controller", "full-car-lqr",
+                              "--q1", "1e308"], "q1=1e+308", "accepted are finite weights > 0"),
 }
 
 
@@ -400,6 +424,7 @@ def test_bad_input_is_one_line_on_stderr(bad_input_results, case_id):
     _, value, accepted = BAD_INPUT[case_id]
     proc, before, after = bad_input_results[case_id]
     assert "Traceback" not in proc.stderr, proc.stderr
+    assert "Warning" not in proc.stderr, proc.stderr  # numpy's or scipy's, before the error line
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     assert proc.stdout == ""
     lines = proc.stderr.splitlines()

@@ -233,17 +233,19 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, extra, statu
 
 
 def test_bad_output_paths(tmp_path, capsys):
-    """An existing file without --force is exit 4 and kept; a missing folder or a wrong suffix
-    exit 2; --force overwrites it: catches a replay written over a file it was told to keep."""
+    """An existing file without --force and a missing folder are exit 4 (the existing file kept);
+    a wrong suffix exit 2; --force overwrites it: catches a replay written over a file it was told
+    to keep."""
     existing = tmp_path / "e.html"
     existing.write_text("keep")
     base = ["episode", "--task", "quarter_car/ride", "--steps", "5"]
     assert main([*base, "--html", str(existing)]) == 4
-    assert main([*base, "--html", str(tmp_path / "no" / "e.html")]) == 2
+    assert main([*base, "--html", str(tmp_path / "no" / "e.html")]) == 4
     assert main([*base, "--html", str(tmp_path / "e.png")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"regen-mj: error: --html '{existing}' exists; pass --force to overwrite it",
-                   f"regen-mj: error: --html '{tmp_path / 'no' / 'e.html'}': folder does not exist",
+                   f"regen-mj: error: --html '{tmp_path / 'no' / 'e.html'}': folder '{tmp_path / 'no'}' "
+                   "does not exist (output folders are never created: make it first); not written",
                    f"regen-mj: error: --html '{tmp_path / 'e.png'}': accepted file types are .html, .htm"]
     assert existing.read_text() == "keep"
     assert main([*base, "--html", str(existing), "--force"]) == 0

@@ -275,7 +275,7 @@ def test_output_folders_are_checked_before_the_study(folder):
     earlier.mkdir()
     (earlier / "tune.json").write_text("{}")
     one_line(cli(*tune, "--out", "earlier", cwd=folder), 4, "earlier", "--force")
-    readonly = "/sys/regen-mj-test/out"  # sysfs takes no new files, even from root
+    readonly = "/sys/regen-mj-test-out"  # sysfs takes no new files, even from root
     t0 = time.monotonic()
     one_line(cli(*tune, "--out", readonly, cwd=folder), 4, readonly, "cannot write")
     assert time.monotonic() - t0 < 30

@@ -159,15 +159,17 @@ def test_cli_run_mcap_and_log(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--mcap", "{tmp}/missing/run.mcap"], "folder does not exist"),
-    (["--mcap", "{tmp}/run.txt"], "accepted file types are .mcap"),
-    (["--mcap", "{tmp}/run.mcap", "--speed", "-1"], "speed"),
+@pytest.mark.parametrize("argv, message, status", [
+    (["--mcap", "{tmp}/missing/run.mcap"], "folder '{tmp}/missing' does not exist", 4),
+    (["--mcap", "{tmp}/run.txt"], "accepted file types are .mcap", 2),
+    (["--mcap", "{tmp}/run.mcap", "--speed", "-1"], "speed", 2),
 ])
-def test_cli_bad_input_writes_nothing(tmp_path, capsys, argv, message):
-    """Exit 2 with one line, before the run; no file and no partial file."""
+def test_cli_bad_input_writes_nothing(tmp_path, capsys, argv, message, status):
+    """Exit 2 (bad input) or 4 (a folder that does not exist) with one line, before the run; no
+    file and no partial file."""
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
-    assert main(["run", "--duration", "0.2", "--warmup", "0", *argv]) == 2
+    message = message.replace("{tmp}", str(tmp_path))
+    assert main(["run", "--duration", "0.2", "--warmup", "0", *argv]) == status
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and message in err
     assert list(tmp_path.iterdir()) == []

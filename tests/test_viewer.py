@@ -252,10 +252,11 @@ def test_cli_run_html(tmp_path, capsys):
     path = tmp_path / "run.html"
     assert main(["run", "--duration", "0.5", "--warmup", "0.1", "--html", str(path)]) == 0
     assert "MeshCat.Viewer" in path.read_text()
-    assert main(["run", "--duration", "0.5", "--warmup", "0", "--html", str(tmp_path / "no" / "run.html")]) == 2
+    assert main(["run", "--duration", "0.5", "--warmup", "0", "--html", str(tmp_path / "no" / "run.html")]) == 4
     assert main(["run", "--duration", "0.5", "--warmup", "0", "--html", str(tmp_path / "run.png")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-2:] == [f"regen-mj: error: --html '{tmp_path / 'no' / 'run.html'}': folder does not exist",
+    assert err[-2:] == [f"regen-mj: error: --html '{tmp_path / 'no' / 'run.html'}': folder '{tmp_path / 'no'}' "
+                        "does not exist (output folders are never created: make it first); not written",
                         f"regen-mj: error: --html '{tmp_path / 'run.png'}': accepted file types are .html, .htm"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.html"]
 
