@@ -20,12 +20,14 @@ from setuptools import setup
 from setuptools.command.build_py import build_py
 from setuptools.dist import Distribution
 
-PLUGIN_SOURCES = ["regen_mj/plugin/elemrd.c"]
+# The plugin library: every C file of regen_mj/plugin (elemrd.c the damper, laws.c, sums.c, energy.c,
+# road.c, tire.c, config.c, register.c), one shared object.
+PLUGIN_SOURCES = sorted(str(p) for p in Path("regen_mj/plugin").glob("*.c"))
 LIBRARY_NAME = "libregen_mj_plugin.so"
 
 
 NO_COMPILER = (
-    "regen-mj: building the native MuJoCo plugin (regen_mj/plugin/elemrd.c) needs a C compiler, "
+    "regen-mj: building the native MuJoCo plugin (regen_mj/plugin/*.c) needs a C compiler, "
     "and none was found (tried $CC, cc, gcc, clang). Install one (Debian/Ubuntu: "
     "apt-get install gcc; macOS: xcode-select --install) and run pip install again."
 )

@@ -68,11 +68,9 @@ def _outside(bound: Bound) -> list[str]:
 def test_every_key_the_plugin_reads_has_one_bound():
     """Catches a numeric key added to elemrd.c without a range in the table (it would take any
     double again) or a stale bound for a key the plugin no longer reads."""
-    source = (bounds.TABLE.parent / "elemrd.c").read_text() if (bounds.TABLE.parent / "elemrd.c").exists() else None
-    if source is None:  # the installed package ships no C source: read the checkout's
-        from conftest import REPO
+    from conftest import REPO  # the installed package ships no C source: read the checkout's
 
-        source = (REPO / "regen_mj" / "plugin" / "elemrd.c").read_text()
+    source = "\n".join(p.read_text() for p in sorted((REPO / "regen_mj" / "plugin").glob("*.c")))
     read = set(re.findall(r'read_(?:number|list)\(m, \w+, "(\w+)"', source))
     read |= set(re.findall(r'energy_number\(m, instance, "(\w+)"', source))
     assert read == set(table()), (read ^ set(table()))

@@ -43,7 +43,7 @@ def plugin_library() -> str:
     if not path.is_file():
         raise ServiceError(
             f"the regen-mj MuJoCo plugin library {str(path)!r} is missing: install the package with "
-            "pip install . (it compiles regen_mj/plugin/elemrd.c), not from a source tree on sys.path")
+            "pip install . (it compiles regen_mj/plugin/*.c), not from a source tree on sys.path")
     return str(path)
 
 
@@ -74,8 +74,8 @@ def load() -> str:
 
 @functools.cache
 def layout() -> dict[str, int]:
-    """The ELEMRD plugin's state layout as the compiled library defines it (elemrd.c's table
-    ``kLayout``): each name (``S_COIL``, ``NSTATE``, ``E_STORE``, ...) -> its offset or size.
+    """The ELEMRD plugin's state layout as the compiled library defines it (register.c's table
+    ``kLayout``, the enums of layout.h): each name (``S_COIL``, ``NSTATE``, ``E_STORE``, ...) -> its offset or size.
     Every offset the Python side uses is read from here, so none is typed twice."""
     import ctypes
 
@@ -95,7 +95,7 @@ _laws: list[str] = []
 
 
 def law_names() -> tuple[str, ...]:
-    """The plugin's laws (its config ``law``), in elemrd.c's order: "current" (ctrl is the coil
+    """The plugin's laws (its config ``law``), in laws.c's order: "current" (ctrl is the coil
     current) first, then the shipped laws."""
     layout()
     return tuple(_laws)
