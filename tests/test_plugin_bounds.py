@@ -20,7 +20,6 @@ from regen_mj import native
 from regen_mj.errors import ParameterError
 from regen_mj.model import build_spec
 from regen_mj.params import VehicleParams, default_vehicle, load_vehicle
-from regen_mj.plugin import bounds
 from regen_mj.plugin.bounds import Bound, bounds as table, check_config, message
 
 ENERGY_KEYS = {"rectifier_forward_voltage", "converter_efficiency", "driver_efficiency", "store_capacitance",
