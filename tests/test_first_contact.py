@@ -143,7 +143,9 @@ def test_long_commands_report_progress_to_a_pipe_unless_quiet(tmp_path, args, st
     json.loads(done.stdout)
     assert re.search(rf"^regen-mj: {stage}", done.stderr, re.M), done.stderr
     assert re.search(r"elapsed", done.stderr)
-    args = [a.replace("/t", "/q") for a in args]
+    # A second output folder beside the first (replacing every "/t" also turned /tmp into /qmp,
+    # a missing chain the command used to create silently and now refuses).
+    args = [str(tmp_path / "q") if a == str(tmp_path / "t") else a for a in args]
     silent = _cli([*args, "--quiet"], cwd=tmp_path, REGEN_MJ_PROGRESS_INTERVAL="0")
     assert silent.returncode == 0 and silent.stderr == "", silent.stderr
 
