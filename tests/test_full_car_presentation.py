@@ -269,8 +269,8 @@ def test_cli_full_car_html_and_mcap(tmp_path, capsys):
     assert {k: float(v) for k, v in log.metrics.items()} == pytest.approx(
         {k: summary[k] for k in log.metrics}, rel=1e-15)
     assert json.loads(log.metadata["config"]["vehicle"])["body"]["mass"] == FullCarParams().body.mass
-    # Bad paths: exit status 2, nothing written.
-    assert main(argv + ["--mcap", str(tmp_path / "no" / "car.mcap")]) == 2
+    # Bad paths: a missing folder is an output error (4), a wrong suffix bad input (2); nothing written.
+    assert main(argv + ["--mcap", str(tmp_path / "no" / "car.mcap")]) == 4  # missing folder: an output error
     assert main(argv + ["--html", str(tmp_path / "car.png")]) == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["car.html", "car.mcap"]
 
