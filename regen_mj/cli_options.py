@@ -410,8 +410,9 @@ def native_runner(args: argparse.Namespace, controller, config, vehicle: Vehicle
     from . import native
     from .engine import choose
 
-    # The one choice of regen_mj.engine (refuses, before any output is created, a sensed law or
-    # one without a native form on --engine native, naming the laws that have one).
+    # The one choice of regen_mj.engine: the plugin for every controller of the coil current (its
+    # law inside it, or Python writing ctrl); --engine native with an ideal force law is refused
+    # here, before any output is created.
     if choose(controller, args.engine) == "python":
         return None
     return lambda sink: native.run(controller, config, vehicle, record=False, sink=sink)

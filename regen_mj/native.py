@@ -102,7 +102,8 @@ def native_law(controller: Controller, nsim: int, dt: float) -> NativeLaw:
         what = getattr(controller, "name", type(controller).__name__)
         raise ParameterError(
             f"controller {what!r} has no native law (accepted: constant-current, passive, skyhook, "
-            "groundhook, hybrid, lqr, lqr-paper, pid, not active=True); use engine 'python'")
+            "groundhook, hybrid, lqr, lqr-paper, pid, not active=True); a Python controller of the "
+            "current runs on the plugin through native.run / run_batch (PluginPlant)")
     law = controller.native_form(nsim, dt)  # type: ignore[attr-defined]
     if law.name not in NATIVE_LAWS or law.params.shape != (nsim, NPARAM):
         raise ValueError(f"{type(controller).__name__}.native_form gave law {law.name!r} with operands "

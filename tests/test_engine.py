@@ -272,3 +272,25 @@ def test_native_model_holds_the_road_once():
     for qcm in (shown, hidden):
         assert np.array_equal(qcm.model.numeric_data, native.road_numeric([road]))
     assert hidden.model.hfield_data.size < 1000 < shown.model.hfield_data.size
+
+
+def test_a_subclass_that_changes_the_law_does_not_run_its_parents_c_law():
+    """Catches a subclass of a shipped law that overrides desired_force inheriting its parent's
+    native_name, so the plugin ran the parent's law and ignored the override (review): it runs
+    in Python on the plugin plant and equals the numpy reference, not the parent."""
+    from regen_mj import engine
+    from regen_mj.plugin.laws import native_name
+
+    class BodySpring(Skyhook):
+        def desired_force(self, observation):
+            return super().desired_force(observation) + 40000.0 * observation.body_position
+
+    vehicle = default_vehicle()
+    config = RunConfig(duration=2.0, warmup=0.5)
+    assert native_name(BodySpring(vehicle)) is None and native_name(Skyhook(vehicle)) == "skyhook"
+    assert engine.choose(BodySpring(vehicle)) == "native"  # the Python loop on the plugin plant
+    ours = engine.run(BodySpring(vehicle), config, vehicle, record=False).metrics_of()
+    reference = engine.run(BodySpring(vehicle), config, vehicle, record=False, engine="python").metrics_of()
+    parent = engine.run(Skyhook(vehicle), config, vehicle, record=False).metrics_of()
+    assert abs(ours["sma_rms"] / reference["sma_rms"] - 1) < 1e-9
+    assert abs(ours["sma_rms"] / parent["sma_rms"] - 1) > 1e-3

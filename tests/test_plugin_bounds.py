@@ -20,6 +20,7 @@ from regen_mj import native
 from regen_mj.errors import ParameterError
 from regen_mj.model import build_spec
 from regen_mj.params import VehicleParams, default_vehicle, load_vehicle
+from regen_mj.plugin import bounds
 from regen_mj.plugin.bounds import Bound, bounds as table, check_config, message
 
 ENERGY_KEYS = {"rectifier_forward_voltage", "converter_efficiency", "driver_efficiency", "store_capacitance",
@@ -155,3 +156,36 @@ def test_self_powered_loop_needs_a_coil_resistance(coil_resistance):
     elemrd.config = config
     with pytest.raises(ValueError, match="self-powered loop .* needs coil_resistance > 0"):
         spec.compile()
+
+
+@pytest.mark.parametrize("text, accepted", [
+    ("1000", True), (" 1e3 ", True), ("+1.5e2", True), (".5e3", True), ("1.", True),
+    ("1_0", False), ("0x10", False), ("1e3\t", False), ("\u0663", False), ("1e", False), ("--1", False),
+    ("abc", False), ("1 2", False),
+])
+def test_both_sides_parse_the_same_numbers(text, accepted):
+    """Catches the C reading a number Python refuses or the reverse (review: strtod took "0x10",
+    Python's float took "1_0", a tab and Arabic-Indic digits): tire stiffness ``text`` compiles
+    exactly when `check_config` passes it."""
+    spec = build_spec(VehicleParams(), 5e-4, engine="native")
+    _set(spec, table()["stiffness"], text)
+    python_accepts = bounds.refusal("stiffness", text) is None
+    try:
+        spec.compile()
+        c_accepts = True
+    except ValueError:
+        c_accepts = False
+    assert python_accepts == c_accepts == accepted, (python_accepts, c_accepts)
+
+
+@pytest.mark.parametrize("text, accepted", [("0 0.5 1.5", True), ("0, 0.5,\t1.5", True), ("0 1_0 2", False),
+                                            ("0 0x1 2", False), ("0 0.5\r1.5", False)])
+def test_both_sides_parse_the_same_lists(text, accepted):
+    """The same for a list key (yield_current: its separators are space, tab, newline, comma)."""
+    python_accepts = bounds.refusal("yield_current", text) is None
+    assert python_accepts == accepted
+    if not accepted:
+        spec = build_spec(VehicleParams(), 5e-4, engine="native")
+        _set(spec, table()["yield_current"], text)
+        with pytest.raises(ValueError, match="config yield_current"):
+            spec.compile()

@@ -10,6 +10,7 @@ exists); `check_config` imports the package's `ParameterError` when it raises.
 from __future__ import annotations
 
 import math
+import re
 import sys
 import tomllib
 from dataclasses import dataclass
@@ -18,6 +19,10 @@ from typing import Mapping
 
 TABLE = Path(__file__).resolve().parent / "config_bounds.toml"
 SMALLEST_NORMAL = sys.float_info.min  # 2.2e-308: a nonzero number below it is subnormal
+# One number as both sides parse it (config.c scan_number): sign, digits with an optional point and
+# exponent, or inf / infinity / nan in any case; no hex, underscores or non-ASCII digits.
+NUMBER = re.compile(r"[+-]?(?:infinity|inf|nan|(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)", re.IGNORECASE | re.ASCII)
+LIST_SEPARATORS = re.compile(r"[ \t\n,]+")  # config.c read_list
 
 
 @dataclass(frozen=True)
@@ -92,17 +97,11 @@ def refusal(key: str, text: str) -> str | None:
     """The message for config ``key`` = ``text`` if its table refuses it, else None (a key the
     table does not bound)."""
     bound = bounds().get(key)
-    if bound is None:
+    if bound is None or text == "":  # "" is an absent key to MuJoCo's config API (and to the C)
         return None
-    parts = text.replace(",", " ").split() if bound.list else [text.strip()]
-    if not parts and not bound.list:
-        return message(bound, text)
+    parts = [p for p in LIST_SEPARATORS.split(text) if p] if bound.list else [text.strip(" ")]
     for part in parts:
-        try:
-            value = float(part)
-        except ValueError:
-            return message(bound, text)
-        if not bound.accepts(value):
+        if not NUMBER.fullmatch(part) or not bound.accepts(float(part)):
             return message(bound, text)
     return None
 

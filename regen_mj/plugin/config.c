@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 #include <mujoco/mujoco.h>
 
@@ -45,6 +46,37 @@ static int refuse(const ConfigBound* b, const char* text) {
 
 // A number ("inf" allowed only where allow_inf, or where the key's bound takes it), inside the
 // key's bound (config_bounds.toml); 0 on success, -1 with a warning naming the key and the range.
+// The end of one number at p in the grammar both sides parse (bounds.py NUMBER): an optional sign,
+// then digits with an optional point and exponent, or inf, infinity, nan (any case); NULL if p
+// does not start with one. strtod alone also took hex ("0x10"), which Python's float refuses.
+static const char* scan_number(const char* p) {
+  if (*p == '+' || *p == '-') p++;
+  static const char* const kWords[] = {"infinity", "inf", "nan"};  // the longest first
+  for (int i = 0; i < 3; i++) {
+    size_t n = strlen(kWords[i]);
+    if (!strncasecmp(p, kWords[i], n)) return p + n;
+  }
+  const char* start = p;
+  while (*p >= '0' && *p <= '9') p++;
+  int digits = p > start;
+  if (*p == '.') {
+    p++;
+    const char* fraction = p;
+    while (*p >= '0' && *p <= '9') p++;
+    digits = digits || p > fraction;
+  }
+  if (!digits) return NULL;
+  if (*p == 'e' || *p == 'E') {
+    const char* exponent = p + 1;
+    if (*exponent == '+' || *exponent == '-') exponent++;
+    if (*exponent >= '0' && *exponent <= '9') {
+      p = exponent;
+      while (*p >= '0' && *p <= '9') p++;
+    }
+  }
+  return p;
+}
+
 int read_number(const mjModel* m, int instance, const char* key, double fallback, int required,
                        int allow_inf, double* out) {
   const char* v = config(m, instance, key);
@@ -57,8 +89,12 @@ int read_number(const mjModel* m, int instance, const char* key, double fallback
     *out = fallback;
     return 0;
   }
-  char* end;
-  double x = strtod(v, &end);
+  const char* start = v;
+  while (*start == ' ') start++;
+  const char* token = scan_number(start);
+  char* end = (char*)v;
+  double x = token ? strtod(start, &end) : NAN;
+  if (token && end != token) end = (char*)v;  // strtod read something else than the grammar's number
   while (*end == ' ') end++;
   if (b) {
     if (end == v || *end != '\0' || !bound_accepts(b, x)) return refuse(b, v);
@@ -84,8 +120,12 @@ int read_list(const mjModel* m, int instance, const char* key, double** out) {
   for (;;) {
     while (*p == ' ' || *p == '\t' || *p == '\n' || *p == ',') p++;
     if (!*p) break;
-    char* end;
-    double x = strtod(p, &end);
+    const char* token = scan_number(p);
+    char* end = (char*)p;
+    double x = token ? strtod(p, &end) : NAN;
+    if (token && end != token) end = (char*)p;
+    int separated = *end == '\0' || *end == ' ' || *end == '\t' || *end == '\n' || *end == ',';
+    if (!separated) end = (char*)p;  // "1_0": a number followed by junk is no number
     if (b && (end == p || !bound_accepts(b, x))) {
       free(a);
       return refuse(b, v);

@@ -50,7 +50,26 @@ class NativeLaw:
         return NativeLaw(name=self.name, params=self.params[start:stop], saturate=self.saturate)
 
 
+# The methods that compute a law's output: a class that overrides one of them below the class that
+# named the plugin law computes something else, and must say so by naming a law itself.
+LAW_METHODS = ("desired_force", "__call__", "native_operands", "native_form")
+
+
 def native_name(controller: Any) -> str | None:
     """The plugin law ``controller`` runs as, or None (a Python-only law, an ideal active one, a
-    sensed or composite controller without a native form). Cheap: nothing is reset or solved."""
-    return getattr(controller, "native_name", None)
+    sensed or composite controller without a native form). Cheap: nothing is reset or solved.
+
+    A subclass of a shipped law that overrides how it computes (``desired_force``, ``__call__``,
+    ...) without naming a law of its own gets None: it runs in Python, never as its parent's C
+    law (which would silently ignore the override)."""
+    name = getattr(controller, "native_name", None)
+    if name is None:
+        return None
+    cls = type(controller)
+    owner = next((klass for klass in cls.__mro__ if "native_name" in vars(klass)), None)
+    if owner is None:  # named on the instance only: the class computes it
+        return name
+    for method in LAW_METHODS:
+        if getattr(cls, method, None) is not getattr(owner, method, None):
+            return None
+    return name
