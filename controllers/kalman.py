@@ -133,7 +133,8 @@ class KalmanObserver:
         z = self._z
         if observation.wheel_acceleration is None:
             raise ParameterError("the Kalman filter needs the wheel accelerometer "
-                                 "(Observation.wheel_acceleration), which the python quarter-car engine gives")
+                                 "(Observation.wheel_acceleration), which the quarter car's Python loop gives "
+                                 "(regen_mj.run or run_batch; the full car does not)")
         if not self._started:  # the engine starts at rest at static equilibrium: X = 0 but x
             z[:4] = 0.0
             z[2] = observation.suspension_deflection

@@ -159,8 +159,8 @@ class PreviewLQR(SemiActiveController):
             return force
         road = observation.road_ahead
         if road is None:
-            raise ParameterError("lqr-preview needs the road ahead, which only the python "
-                                 "quarter-car engine shows (run it with --engine python)")
+            raise ParameterError("lqr-preview needs the road ahead, which the quarter car's Python loop "
+                                 "shows (regen_mj.run or run_batch; the full car and the tasks do not)")
         heights = road.heights(observation.time, road.speed * self._offsets)  # (nsim, n + 1)
         # A per-row reduction: each simulation's sum is independent of the batch width.
         return force + np.sum(heights * self.weights, axis=1)
