@@ -19,6 +19,8 @@ class ConstantCurrent:
 
     def __init__(self, current: float | np.ndarray = 0.0, max_current: float | None = None):
         limit = ElemrdParams().max_current if max_current is None else max_current
+        if isinstance(current, (bool, np.bool_)) or np.asarray(current).dtype == bool:
+            raise ParameterError(f"current = {current!r} A: accepted is a number, not a bool")
         i = np.asarray(current, dtype=float)
         if not np.all(np.isfinite(i)) or np.any(i < 0) or np.any(i > limit):
             raise ParameterError(f"current = {current!r} A: accepted range is 0 to {limit} A")

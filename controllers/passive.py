@@ -18,6 +18,8 @@ class PassiveDamper:
     native_name = "passive"  # the plugin's law (regen_mj.plugin.laws)
 
     def __init__(self, damping: float | np.ndarray = 1500.0):
+        if isinstance(damping, (bool, np.bool_)) or np.asarray(damping).dtype == bool:
+            raise ParameterError(f"damping = {damping!r} N s/m: accepted is a number, not a bool")
         c = np.asarray(damping, dtype=float)
         if not np.all(np.isfinite(c)) or np.any(c < 0):
             raise ParameterError(f"damping = {damping!r} N s/m: accepted range is >= 0 and finite")

@@ -139,10 +139,38 @@ def _registered() -> dict[str, Any]:
 
 
 def make_controller(name: str, **kwargs: Any) -> Controller:
-    """Instantiate the controller registered as ``name`` with keyword options."""
+    """Instantiate the controller registered as ``name`` with keyword options.
+
+    An option the controller does not take is a ParameterError naming it and the accepted ones
+    (not the TypeError of the call), and ``vehicle`` must be a `VehicleParams` where it is taken."""
+    import inspect
+
+    from .errors import ParameterError
+
+    if not isinstance(name, str):
+        raise ParameterError(f"controller = {name!r}: accepted is a name ({', '.join(controller_names())})")
     if name not in _registered():
         _registered.cache_clear()  # installed since the last look?
     found = _registered().get(name)
     if found is None:
         raise NotFoundError("controller", name, controller_names())
-    return found.load()(**kwargs)
+    factory = found.load()
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):  # a builtin or C factory: let it speak
+        return factory(**kwargs)
+    accepted = [p.name for p in signature.parameters.values()
+                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    takes_any = any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values())
+    unknown = [key for key in kwargs if key not in accepted]
+    if unknown and not takes_any:
+        raise ParameterError(f"controller {name!r}: option {unknown[0]} = {kwargs[unknown[0]]!r} is not one it "
+                             f"takes (accepted: {', '.join(accepted) or 'none'})")
+    vehicle = kwargs.get("vehicle")
+    if vehicle is not None:
+        from .params import VehicleParams
+
+        if not isinstance(vehicle, VehicleParams):
+            raise ParameterError(f"vehicle = {vehicle!r}: accepted is a regen_mj.params.VehicleParams "
+                                 "(regen_mj.params.load_vehicle reads one by name or file)")
+    return factory(**kwargs)

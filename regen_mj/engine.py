@@ -44,6 +44,24 @@ def choose(controller: Controller, engine: str | None = None) -> str:
     return engine
 
 
+def _full_car_arguments(controller, config, params, road=None):
+    """The full car's arguments checked as the quarter car's are (a ParameterError naming the
+    argument), before any road is drawn; returns (controller, config, params) with the defaults."""
+    from . import validate
+    from .full_car import FullCarParams, default_full_car
+    from .full_car_rollout import passive_controller
+
+    config = config if config is not None else RunConfig()
+    validate.instance(config, RunConfig, "config")
+    params = params if params is not None else default_full_car()
+    validate.instance(params, FullCarParams, "params")
+    if road is not None:
+        validate.instance(road, TwoTrackRoad, "road")
+    controller = controller if controller is not None else passive_controller(params)
+    validate.controller(controller)
+    return controller, config, params
+
+
 def _threads(nthread: int | None) -> int | None:
     """None (all cores) or an integer >= 0 (0: all cores, as `mujoco.batch.Batch`)."""
     if nthread is None:
@@ -109,11 +127,7 @@ def run_full_car(controller: Controller | None = None, config: RunConfig | None 
     """One full-car rollout (controller None: the passive dampers per axle; ``params`` None:
     `regen_mj.full_car.default_full_car`); the arguments as
     `regen_mj.full_car_rollout.run_full_car`, ``engine`` as `choose`."""
-    from .full_car import default_full_car
-    from .full_car_rollout import passive_controller
-
-    params = params or default_full_car()
-    controller = controller if controller is not None else passive_controller(params)
+    controller, config, params = _full_car_arguments(controller, config, params, road)
     if choose(controller, engine) == "native":
         from . import native
 
@@ -131,11 +145,7 @@ def run_full_car_batch(controller: Controller | None = None, config: RunConfig |
                        record: bool = False, progress: bool | None = None, engine: str | None = None) -> Rollout:
     """Many full-car rollouts at once (controller options arrays of 4 nsim, corner-major); the
     arguments as `regen_mj.full_car_rollout.run_full_car_batch`, ``engine`` as `choose`."""
-    from .full_car import default_full_car
-    from .full_car_rollout import passive_controller
-
-    params = params or default_full_car()
-    controller = controller if controller is not None else passive_controller(params)
+    controller, config, params = _full_car_arguments(controller, config, params)
     threads = _threads(nthread)
     if choose(controller, engine) == "native":
         from . import native

@@ -249,6 +249,8 @@ def build_quarter_car(
         the road there).
     """
     vehicle = vehicle or default_vehicle()
+    if not isinstance(vehicle, VehicleParams):
+        raise ParameterError(f"vehicle = {vehicle!r}: accepted is a regen_mj.params.VehicleParams")
     check_timestep(timestep, vehicle)
     spec = build_spec(vehicle, timestep, engine=engine)
     if road is None:

@@ -297,6 +297,10 @@ class VehicleParams:
     elemrd: ElemrdParams = field(default_factory=ElemrdParams)
 
     def __post_init__(self) -> None:
+        for name, cls in (("car", QuarterCarParams), ("elemrd", ElemrdParams)):
+            if not isinstance(getattr(self, name), cls):
+                raise ParameterError(f"VehicleParams.{name} = {getattr(self, name)!r}: accepted is a "
+                                     f"regen_mj.params.{cls.__name__}")
         table = self.elemrd.generator
         limit = self.car.stroke_limit
         if table is not None and not (table.positions[0] <= -limit and table.positions[-1] >= limit):
@@ -424,6 +428,8 @@ def load_vehicle(path: str | Path) -> VehicleParams:
     """
     from .presets import resolve
 
+    if not isinstance(path, (str, Path)):
+        raise ParameterError(f"vehicle = {path!r}: accepted is a shipped vehicle's name or a TOML file's path")
     path = resolve("vehicle", path)
     table = vehicle_table(path)
     try:
