@@ -208,9 +208,17 @@ def derived_scales(given: Mapping[str, float], compute: Any, speed: float) -> di
     absurd speeds) are dropped when the speed is refused, passed on when it is not."""
     import warnings
 
+    from ..errors import ParameterError
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        defaults = compute()
+        try:
+            defaults = compute()
+        except ParameterError:  # the theory refuses the car at this speed (regen_mj.analysis): the speed's fault
+            raise ParameterError(
+                f"speed = {speed!r} m/s: the task's default reward scales at this speed are beyond what the "
+                "linear theory solves; accepted is a speed at which they are finite numbers > 0 (or set every "
+                "scale in scales=...)") from None
     check_default_scales(defaults, given, speed)
     for w in caught:
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
