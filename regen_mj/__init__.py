@@ -19,8 +19,13 @@ try:
     from .plugin import plugin_library as plugin_library
 
     _load_plugin()
-except KeyboardInterrupt:
-    if sys.argv and sys.argv[0].endswith("regen-mj"):  # Ctrl-C in the command's start-up: one line
+except (KeyboardInterrupt, ImportError) as _exc:
+    # Ctrl-C in the command's start-up: one line. Inside MuJoCo's own import it comes back as
+    # ImportError("initialization failed") with the KeyboardInterrupt as its context.
+    _cause: BaseException | None = _exc
+    while _cause is not None and not isinstance(_cause, KeyboardInterrupt):
+        _cause = _cause.__cause__ or _cause.__context__
+    if _cause is not None and sys.argv and sys.argv[0].endswith(("regen-mj", "regen_mj/cli.py", "-m")):
         print("regen-mj: interrupted", file=sys.stderr)
         raise SystemExit(130) from None
     raise

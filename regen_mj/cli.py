@@ -712,8 +712,13 @@ def _main(argv: Sequence[str] | None) -> int:
         from .progress import quiet
 
         args = build_parser().parse_args(argv)
+        for option in ("html", "mcap", "plot", "out"):  # '' would read as "not given" and write nothing
+            if getattr(args, option, None) is not None and not str(getattr(args, option)).strip():
+                raise ParameterError(f"--{option} '': an empty path is no file or folder name")
         with quiet(getattr(args, "quiet", False)):
             status = COMMANDS[args.command](args)
+        if sys.stdout is None:  # started with stdout closed (>&-): nowhere to print
+            raise OSError(errno.EBADF, "standard output is closed")
         sys.stdout.flush()  # a closed pipe or a full disk shows here, not at interpreter exit
         return status
     except RegenMjError as exc:

@@ -18,7 +18,7 @@ from typing import Callable, Sequence
 from .control import Controller
 from .params import ParameterError, VehicleParams, default_vehicle
 from .plugin.laws import native_name
-from .road import RoadProfile
+from .road import RoadProfile, RoadStream
 from .road_tracks import TwoTrackRoad
 from .rollout import Block, Rollout, RunConfig, check_run_arguments
 
@@ -62,6 +62,25 @@ def _full_car_arguments(controller, config, params, road=None):
     return controller, config, params
 
 
+def _bounded(config: RunConfig, nsim: int, nroads: int, what: str) -> None:
+    """The CLI's work and memory bounds (`regen_mj.limits.check_rollout`) for an API call: a
+    ParameterError saying the bound, before any road is drawn (a 1e6 s run drew its road for
+    minutes, then ran out of memory)."""
+    from .limits import check_rollout
+
+    check_rollout(config.duration, config.dt, nsim=nsim, nroads=nroads, what=what, speed=config.speed,
+                  spacing=config.road_spacing)
+
+
+def _population(nsim, seeds) -> int:
+    """How many simulations a batch asks for (nsim checked as an integer >= 1 first)."""
+    from .validate import integer_at_least
+
+    if nsim is not None:
+        return integer_at_least(nsim, 1, "nsim")
+    return len(seeds) if seeds is not None and hasattr(seeds, "__len__") else 1
+
+
 def _threads(nthread: int | None) -> int | None:
     """None (all cores) or an integer >= 0 (0: all cores, as `mujoco.batch.Batch`)."""
     if nthread is None:
@@ -82,6 +101,11 @@ def run(controller: Controller, config: RunConfig | None = None, vehicle: Vehicl
     config = config or RunConfig()
     vehicle = vehicle or default_vehicle()
     check_run_arguments(controller, config, vehicle)
+    if road is not None and not isinstance(road, (RoadProfile, RoadStream)):
+        raise ParameterError(f"road = {road!r}: accepted is a regen_mj.road.RoadProfile or RoadStream, or None")
+    if sink is not None and not callable(sink):
+        raise ParameterError(f"sink = {sink!r}: accepted is a callable taking a regen_mj.rollout.Block, or None")
+    _bounded(config, 1, 1, "regen_mj.run")
     if choose(controller, engine) == "native":
         from . import native
 
@@ -107,7 +131,11 @@ def run_batch(controller: Controller, config: RunConfig | None = None, vehicle: 
     vehicle = vehicle or default_vehicle()
     check_run_arguments(controller, config, vehicle)
     threads = _threads(nthread)
-    validate.batch_seeds(seeds, nsim, config.seed)
+    _bounded(config, _population(nsim, seeds), 1, "regen_mj.run_batch")  # before a list of nsim seeds
+    seed_list, unique, _ = validate.batch_seeds(seeds, nsim, config.seed)
+    if sink is not None and not callable(sink):
+        raise ParameterError(f"sink = {sink!r}: accepted is a callable taking a regen_mj.rollout.Block, or None")
+    _bounded(config, len(seed_list), len(unique), "regen_mj.run_batch")
     if choose(controller, engine) == "native":
         from . import native
 
@@ -128,6 +156,7 @@ def run_full_car(controller: Controller | None = None, config: RunConfig | None 
     `regen_mj.full_car.default_full_car`); the arguments as
     `regen_mj.full_car_rollout.run_full_car`, ``engine`` as `choose`."""
     controller, config, params = _full_car_arguments(controller, config, params, road)
+    _bounded(config, 1, 2, "regen_mj.run_full_car")
     if choose(controller, engine) == "native":
         from . import native
 
@@ -147,6 +176,11 @@ def run_full_car_batch(controller: Controller | None = None, config: RunConfig |
     arguments as `regen_mj.full_car_rollout.run_full_car_batch`, ``engine`` as `choose`."""
     controller, config, params = _full_car_arguments(controller, config, params)
     threads = _threads(nthread)
+    from . import validate
+
+    _bounded(config, _population(nsim, seeds), 2, "regen_mj.run_full_car_batch")
+    seed_list, unique, _ = validate.batch_seeds(seeds, nsim, config.seed)
+    _bounded(config, len(seed_list), 2 * len(unique), "regen_mj.run_full_car_batch")
     if choose(controller, engine) == "native":
         from . import native
 

@@ -103,6 +103,8 @@ def check_output_file(path: str | os.PathLike, option: str, suffixes: Iterable[s
     or does not take new files, the file exists (without ``force``), or something that is not a
     regular file is in its place (a folder, a FIFO, a device: never written to).
     """
+    if not str(path).strip():
+        raise ParameterError(f"{option} {_quoted(path)}: an empty path is no file name")
     out = Path(path)
     suffixes = tuple(suffixes or ())
     if suffixes and out.suffix.lower() not in suffixes:

@@ -39,13 +39,20 @@ class GeneratorTable:
                 "GeneratorTable.positions, back_emf and cogging: need equal lengths >= 2, got "
                 f"{len(self.positions)}, {len(self.back_emf)} and {len(self.cogging)}"
             )
-        for name in ("positions", "back_emf", "cogging"):
+        from .plugin.bounds import bounds  # the plugin's ranges of table_x, table_ke, table_fc
+
+        for name, key in (("positions", "table_x"), ("back_emf", "table_ke"), ("cogging", "table_fc")):
             values = getattr(self, name)
             bad = [v for v in values if not (isinstance(v, (int, float)) and not isinstance(v, bool)
                                              and math.isfinite(v))]
             if bad:
                 raise ParameterError(
                     f"GeneratorTable.{name} holds {bad[0]!r}: accepted are finite numbers")
+            bound = bounds()[key]
+            outside = [v for v in values if not bound.accepts(float(v))]
+            if outside:  # a 1e300 ke overflowed in the numpy law's ke^2 / R (OverflowError)
+                raise ParameterError(
+                    f"GeneratorTable.{name} holds {outside[0]!r}: {bound.text()} (the plugin's {key})")
         steps = [b - a for a, b in zip(self.positions, self.positions[1:])]
         if min(steps) <= 0:
             i = steps.index(min(steps))

@@ -19,6 +19,7 @@ so memory stays bounded on long runs unless a full log is requested.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable, Sequence
 
@@ -60,6 +61,18 @@ class RunConfig:
             if not (isinstance(value, (int, float)) and not isinstance(value, bool)
                     and math.isfinite(value) and value > 0):
                 raise ParameterError(f"{name} = {value!r}: accepted range is a finite number > 0")
+            if value < sys.float_info.min:  # subnormal: a typo or an underflow (duration / dt overflowed)
+                raise ParameterError(f"{name} = {value!r}: accepted range is a normal number > 0 (>= 2.2e-308)")
+        if not isinstance(self.road, RoadSpec):
+            raise ParameterError(f"road = {self.road!r}: accepted is a regen_mj.road.RoadSpec "
+                                 "(e.g. RoadSpec(road_class='C'))")
+        from .limits import MAX_SIM_STEPS  # the CLI's bound on one command's work
+
+        steps = self.duration / self.dt
+        if not steps <= MAX_SIM_STEPS:
+            raise ParameterError(
+                f"duration = {self.duration!r} s at dt = {self.dt!r} s is {steps:.3g} steps: accepted is at most "
+                f"{MAX_SIM_STEPS:.0e} steps (regen_mj.limits.MAX_SIM_STEPS)")
         object.__setattr__(self, "warmup_is_default", self.warmup is None)
         if self.warmup is None:
             object.__setattr__(self, "warmup", default_warmup(self.duration))
@@ -78,10 +91,11 @@ class RunConfig:
                 f"of {self.nsteps} steps at dt = {self.dt!r} s: accepted range is 0 <= warmup <= "
                 f"{(self.nsteps - 1) * self.dt!r} s (duration - dt)")
         if self.road_spacing is not None and not (
-            isinstance(self.road_spacing, (int, float)) and 0 < self.road_spacing < math.inf
+            isinstance(self.road_spacing, (int, float)) and not isinstance(self.road_spacing, bool)
+            and sys.float_info.min <= self.road_spacing < math.inf
         ):
-            raise ParameterError(f"road_spacing = {self.road_spacing!r}: accepted range is > 0 m")
-        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
+            raise ParameterError(f"road_spacing = {self.road_spacing!r}: accepted range is a normal number > 0 m")
+        if not (isinstance(self.seed, (int, np.integer)) and not isinstance(self.seed, bool) and self.seed >= 0):
             raise ParameterError(f"seed = {self.seed!r}: accepted range is an integer >= 0")
 
     @property
