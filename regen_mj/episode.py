@@ -16,7 +16,7 @@ positions of every agent step, FIRST included (n + 1 states for n steps), and ea
 physics sub-step signals (`Physics.last_interval`). `EpisodeRecording.replay` turns the states
 into the same meshcat `regen_mj.viz.Replay` as ``regen-mj run --html`` (one frame per agent
 step by default), so the full car draws as the full car. ``regen-mj episode`` is the command
-line (`regen_mj.episode_cli`); docs/tasks.md.
+line (`regen_mj.cli.episode`); docs/tasks.md.
 
 The carrier (the mocap body the car hangs from, which only matters for drawing) of a recorded
 state k is put at the task's own travel x(k) = u k dt plus the carrier's offset read from the

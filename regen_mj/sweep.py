@@ -33,7 +33,6 @@ import itertools
 import json
 import math
 import os
-import sys
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -66,9 +65,9 @@ TABLE_COLUMNS = ("row", "key", "engine", "error")
 # -- the spec ---------------------------------------------------------------------------------
 def run_parser() -> argparse.ArgumentParser:
     """The `run` sub-command's parser, whose options a spec names: built as `regen_mj.cli.build_parser`
-    builds it (`regen_mj.cli_options.add_run_command`, then --quiet), under a ``regen-mj`` parser."""
+    builds it (`regen_mj.cli.options.add_run_command`, then --quiet), under a ``regen-mj`` parser."""
     from .argparsing import Parser
-    from .cli_options import add_quiet, add_run_command
+    from .cli.options import add_quiet, add_run_command
 
     parser = Parser(prog="regen-mj")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, title="commands",
@@ -371,8 +370,8 @@ def _row_error(spec: Spec, index: int, row: dict[str, Any], exc: Exception) -> P
 def plan(spec: Spec) -> Plan:
     """Parse and check every run with `run`'s code (regen_mj.cli); ParameterError (exit 2)
     naming the run and the value otherwise. Runs that differ only in the seed form a group."""
-    from . import cli_options
-    from .full_car_cli import is_full_car, prepare_run, refuse_full_car_options
+    from .cli.full_car import is_full_car, prepare_run, refuse_full_car_options
+    from .cli.options import check_current, controller_of, native_runner, refuse_unused_elemrd, run_config, vehicle_of
 
     parser = run_parser()
     options = run_options(parser)
@@ -418,12 +417,12 @@ def plan(spec: Spec) -> Plan:
                 group.runners.append(runner)
             elif group is None:
                 refuse_full_car_options(args)
-                cli_options.refuse_unused_elemrd(args)
-                vehicle = cli_options.vehicle_of(args)
-                config = cli_options.run_config(args, vehicle)
-                cli_options.check_current(args.current, vehicle)
-                controller = cli_options.controller_of(args, vehicle)
-                engine = "python" if cli_options.native_runner(args, controller, config, vehicle) is None else "native"
+                refuse_unused_elemrd(args)
+                vehicle = vehicle_of(args)
+                config = run_config(args, vehicle)
+                check_current(args.current, vehicle)
+                controller = controller_of(args, vehicle)
+                engine = "python" if native_runner(args, controller, config, vehicle) is None else "native"
                 group = groups[group_key] = Group([], [], engine, controller, config, vehicle)
         except ParameterError as exc:
             raise _row_error(spec, index, row, exc) from None
@@ -1040,57 +1039,3 @@ def _run_on_dask(client, tasks: list[list[Item]], nthread: int,
         with contextlib.suppress(Exception):  # a lost scheduler cannot cancel: the client closes anyway
             client.cancel(futures)
     return workers
-
-
-# -- the command --------------------------------------------------------------------------------------
-def add_parser(sub) -> None:
-    """``regen-mj sweep``."""
-    from .cli_options import MAX_THREADS, integer_at_least
-
-    p = sub.add_parser("sweep", help="a grid or list of runs from a TOML spec, in batches; resumable "
-                                     "(docs/sweep.md)")
-    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec (docs/sweep.md)")
-    p.add_argument("--out", metavar="DIR", required=True,
-                   help="output folder: parts/, results.parquet, summary.csv/.json, heatmaps; an "
-                        "interrupted sweep of the same spec resumes there")
-    p.add_argument("--dask", metavar="ADDRESS", default=None,
-                   help="run on Dask: local:N (N worker processes on 127.0.0.1) or a scheduler's "
-                        "tcp://HOST:PORT (default: here, one task after another)")
-    p.add_argument("--nthread", type=integer_at_least(0, MAX_THREADS), default=None,
-                   help="threads of each batch (default: all cores here, 1 on a Dask worker)")
-    p.add_argument("--force", action="store_true",
-                   help="the folder holds a sweep of another spec or regen-mj: discard it and start again")
-    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-
-
-def cmd_sweep(args: argparse.Namespace) -> int:
-    from .serialize import jsonable
-
-    summary = sweep(args.spec, args.out, dask=args.dask, nthread=args.nthread, force=args.force)
-    if args.json:
-        print(json.dumps(jsonable({k: v for k, v in summary.items() if k != "cells"}, nan_to_none=True),
-                         allow_nan=False))
-        return 0
-    s = summary["session"]
-    rate = f", {s['runs_per_s']:.3g} runs/s" if s.get("runs_per_s") else ""
-    print(f"sweep {summary['spec']}: {summary['runs']} runs ({summary['computed_now']} computed now"
-          f"{rate}, {summary['resumed']} from earlier parts) in {len(summary['cells'])} cells")
-    if summary["failed_runs"]:
-        print(f"{len(summary['failed_runs'])} run(s) failed (their error is in the table): "
-              + "; ".join(f"row {f['row']}: {f['error']}" for f in summary["failed_runs"][:3]), file=sys.stderr)
-    if summary["retried"]:
-        print("retried after a lost worker: " + ", ".join(f"{r['part']} ({r['reschedules']}x)"
-                                                           for r in summary["retried"]))
-    for note in summary["notes"]:
-        print(note, file=sys.stderr)
-    regime = summary["regime_warnings"]
-    if regime:  # run warns per run; a sweep says it once, the rows are in summary.json
-        keys = sorted({c for r in regime for c in r["fractions"]})
-        print(f"regen-mj: warning: {len(regime)} of {summary['runs']} runs spent more than 1 % of their time "
-              f"outside the model's valid regime ({', '.join(keys)}; travel beyond the stroke limit is the "
-              f"bump stop at work on a car that has them): rows {[r['row'] for r in regime][:10]}"
-              f"{' ...' if len(regime) > 10 else ''}, listed in {SUMMARY_JSON} 'regime_warnings'",
-              file=sys.stderr)
-    print(f"wrote {args.out}/: {RESULTS}, {SUMMARY_CSV}, {SUMMARY_JSON}"
-          + (", " + ", ".join(Path(f).name for f in summary["figures"]) if summary["figures"] else ""))
-    return 0

@@ -1,4 +1,4 @@
-"""Task episodes in meshcat (regen_mj/episode.py, regen_mj/episode_cli.py, docs/tasks.md): the
+"""Task episodes in meshcat (regen_mj/episode.py, regen_mj/cli/episode.py, docs/tasks.md): the
 recorded states are the episode's physics, the metrics are `regen-mj run`'s, the replay is
 deterministic and draws in a browser, and bad input is one line with nothing written."""
 

@@ -535,9 +535,9 @@ def test_timestep_bound_in_the_message_is_accepted(tmp_path):
 
 def test_json_never_holds_nan_tokens():
     """Catches `--json` printing a bare NaN (invalid JSON) or crashing on a NaN metric."""
-    from regen_mj.cli import _dumps
+    from regen_mj.cli.output import dumps
 
-    text = _dumps({"sma_rms": float("nan"), "load": float("inf"), "v": np.array([1.0, np.nan])})
+    text = dumps({"sma_rms": float("nan"), "load": float("inf"), "v": np.array([1.0, np.nan])})
     assert json.loads(text) == {"sma_rms": None, "load": "inf", "v": [1.0, None]}
 
 

@@ -11,7 +11,7 @@ import json
 import time
 from pathlib import Path
 
-from ..cli_options import integer_at_least, positive
+from .options import integer_at_least, positive
 from ..params import ParameterError
 
 MESHES = ("coarse", "default", "fine")
@@ -32,7 +32,7 @@ def _finite(text: str) -> float:
     return value
 
 
-def add_parsers(sub) -> None:
+def add_parser(sub) -> None:
     """Register ``generator`` and its sub-commands on the top-level subparsers `sub`."""
     gen = sub.add_parser("generator", help="tubular linear generator: axisymmetric FEM and design study")
     gsub = gen.add_subparsers(dest="generator_command", required=True, parser_class=type(gen))
@@ -76,7 +76,7 @@ def add_parsers(sub) -> None:
 
 
 def _design(text: str | None):
-    from .geometry import initial_geometry, initial_tipped_geometry, load_geometry, prototype_geometry
+    from ..generator.geometry import initial_geometry, initial_tipped_geometry, load_geometry, prototype_geometry
 
     if text is None or text == "initial":
         return initial_geometry()
@@ -88,7 +88,7 @@ def _design(text: str | None):
 
 
 def _materials(name: str):
-    from .materials import IRON_CURVES, Materials
+    from ..generator.materials import IRON_CURVES, Materials
 
     return Materials() if name == "linear" else Materials(iron_curve=IRON_CURVES[name])
 
@@ -113,7 +113,7 @@ def fem_command_line(args: argparse.Namespace) -> str:
 
 
 def _mesh(name: str):
-    from .fem import MeshSettings
+    from ..generator.fem import MeshSettings
 
     return {"coarse": MeshSettings.coarse(), "default": MeshSettings(), "fine": MeshSettings.fine()}[name]
 
@@ -122,9 +122,9 @@ def cmd_fem(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..files import check_input_file, check_output_file
-    from .characteristic import (calibration_geometry, characterise, identify_winding, merge, metrics,
+    from ..generator.characteristic import (calibration_geometry, characterise, identify_winding, merge, metrics,
                                  stroke_positions)
-    from .fem import check_position, domain, winding_inductance
+    from ..generator.fem import check_position, domain, winding_inductance
 
     if args.design and args.design not in DESIGNS:
         check_input_file(args.design, "--design")  # a FIFO or a folder: one line, no hang
@@ -143,7 +143,7 @@ def cmd_fem(args: argparse.Namespace) -> int:
     if args.rest_offset is not None:
         check_position(geometry, mesh, args.rest_offset)
     start = time.perf_counter()
-    from .tables import SUSPENSION_SPAN, extended_positions
+    from ..generator.tables import SUSPENSION_SPAN, extended_positions
 
     _, zmax = domain(geometry, mesh)
     limit = zmax - geometry.mover_length / 2 - 0.005  # check_position's bound
@@ -198,7 +198,7 @@ def cmd_fem(args: argparse.Namespace) -> int:
         "wall_seconds": wall,
     })
     if args.out is not None:
-        from .tables import generator_file_text
+        from ..generator.tables import generator_file_text
 
         mesh_text = f"{args.mesh} ({dataclasses.asdict(mesh)})"
         header = (f"{_design_title(args.design)}\n"
@@ -223,7 +223,7 @@ def cmd_fem(args: argparse.Namespace) -> int:
         # a planted symlink, and never over a file that appeared meanwhile without --force.
         write_atomic(args.out, text.encode("utf-8"), overwrite=args.force)
     if args.plot:
-        from .plots import plot_characteristic
+        from ..generator.plots import plot_characteristic
 
         plot_characteristic(Path(args.plot), {args.design or "initial (Table 1)": char}, turns)
     if args.json:
@@ -265,7 +265,7 @@ def _design_title(design: str | None) -> str:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from .study import StudySettings, run_study
+    from ..generator.study import StudySettings, run_study
 
     from ..files import check_output_dir
 
@@ -315,5 +315,26 @@ def cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_command(args: argparse.Namespace) -> int:
+# What each generator sub-command imports beyond the core install (the `generator` extra).
+GENERATOR_MODULES = {"fem": ("skfem", "gmsh"), "study": ("skfem", "gmsh", "sklearn")}
+
+
+def _require_generator_extra(command: str) -> None:
+    import importlib.util
+
+    missing = []
+    for module in GENERATOR_MODULES.get(command, ()):
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            missing.append(module)
+    if missing:
+        raise ParameterError(f"regen-mj generator needs the generator extra: pip install 'regen-mj[generator]' "
+                             f"(missing: {', '.join(missing)})")
+
+
+def cmd(args: argparse.Namespace) -> int:
+    _require_generator_extra(args.generator_command)
     return {"fem": cmd_fem, "study": cmd_study}[args.generator_command](args)

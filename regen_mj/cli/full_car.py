@@ -1,8 +1,8 @@
 """The full car on the command line: ``regen-mj run|analytic --model full_car``.
 
-Kept apart from `regen_mj.cli` (which only calls the hooks here) so that the quarter-car commands
-are untouched: the options added are ``--model``, ``--track-coherence`` and ``--scenario``
-(declared in `regen_mj.cli_options`, re-exported here).
+Kept apart from the command modules (which only call the hooks here) so that the quarter-car
+commands are untouched: the options added are ``--model``, ``--track-coherence`` and ``--scenario``
+(declared with the other shared options in `regen_mj.cli.options`).
 """
 
 from __future__ import annotations
@@ -13,9 +13,7 @@ import math
 import tomllib
 from typing import Any
 
-# --model, --track-coherence and --scenario are declared with the other shared options; re-exported.
-from .cli_options import MODELS, add_model_option, add_run_options  # noqa: F401
-from .params import ParameterError
+from ..params import ParameterError
 
 
 def is_full_car(args: argparse.Namespace) -> bool:
@@ -32,7 +30,7 @@ def refuse_full_car_options(args: argparse.Namespace) -> None:
 def _file_sets(path: str | None, table_path: tuple[str, ...], key: str) -> bool:
     if not path:
         return False
-    from .presets import resolve
+    from ..presets import resolve
 
     table: Any = tomllib.loads(resolve("vehicle", path).read_text())
     for name in table_path:
@@ -44,7 +42,7 @@ def full_car_file(args: argparse.Namespace):
     """FullCarParams of --vehicle (a shipped name or a file), else the default full car; a car
     whose static loads, deflections or modes are not finite numbers > 0 is refused
     (`regen_mj.full_car.check_full_car`)."""
-    from .full_car import check_full_car, default_full_car, load_full_car
+    from ..full_car import check_full_car, default_full_car, load_full_car
 
     params = load_full_car(args.vehicle) if getattr(args, "vehicle", None) else default_full_car()
     check_full_car(params)
@@ -54,7 +52,7 @@ def full_car_file(args: argparse.Namespace):
 def full_car_params(args: argparse.Namespace):
     """FullCarParams from --vehicle (if any), with --load and --damping applied like the quarter car's:
     an option given on the command line wins over the file, the file over the defaults."""
-    from .params import elemrd_params_for_load
+    from ..params import elemrd_params_for_load
 
     params = full_car_file(args)
     load = getattr(args, "load", None)
@@ -62,7 +60,7 @@ def full_car_params(args: argparse.Namespace):
         params = dataclasses.replace(params, elemrd=elemrd_params_for_load(load, params.elemrd))
     elif not _file_sets(args.vehicle, ("elemrd",), "load_resistance"):
         params = dataclasses.replace(params, elemrd=elemrd_params_for_load("matched", params.elemrd))
-    from .cli_options import with_mr_model
+    from .options import with_mr_model
 
     params = dataclasses.replace(params, elemrd=with_mr_model(args, params.elemrd))  # --mr-model
     damping = getattr(args, "damping", None)
@@ -75,8 +73,8 @@ def full_car_params(args: argparse.Namespace):
 
 def full_car_controller(args: argparse.Namespace, params):
     """--controller for the full car: full-car-lqr, or any quarter-car law once per axle."""
-    from . import cli_options
-    from .full_car_rollout import AxleControllers
+    from . import options as cli_options
+    from ..full_car_rollout import AxleControllers
 
     if args.controller == "full-car-lqr":
         from regen_mj.controllers.full_car_lqr import PAPER_WEIGHTS, FullCarLQR
@@ -85,7 +83,7 @@ def full_car_controller(args: argparse.Namespace, params):
                        if dest not in ("q1", "q2", "q3") and getattr(args, dest, None) is not None]
         if getattr(args, "current", None) is not None:
             unsupported.append("--current")
-        from .sensors import sensor_spec
+        from ..sensors import sensor_spec
 
         if sensor_spec(args) is not None:  # the sensors wrap quarter-car laws only
             unsupported.append("--sensor-*")
@@ -106,10 +104,10 @@ def full_car_controller(args: argparse.Namespace, params):
 def prepare_run(args: argparse.Namespace):
     """(args with the full car's defaults filled, params, config, controller, runner(sink)) for
     ``run`` and ``view --model full_car``; everything checked before anything runs."""
-    from . import cli_options
-    from .full_car import check_timestep
-    from .full_car_rollout import run_full_car
-    from .rollout import RunConfig
+    from . import options as cli_options
+    from ..full_car import check_timestep
+    from ..full_car_rollout import run_full_car
+    from ..rollout import RunConfig
 
     if getattr(args, "generator", None):
         raise ParameterError("--generator: accepted only with the quarter car (not --model full_car)")
@@ -119,7 +117,7 @@ def prepare_run(args: argparse.Namespace):
     config = RunConfig(speed=args.speed, duration=args.duration, dt=args.dt, warmup=args.warmup,
                        seed=args.seed, road=cli_options.road_spec(args))
     check_timestep(config.dt, params)
-    from .limits import check_rollout
+    from ..limits import check_rollout
 
     check_rollout(config.duration, config.dt, nroads=8, what="the full-car run", speed=config.speed)  # 4 corners, 2 tracks
     limit = params.elemrd.max_current
@@ -127,8 +125,8 @@ def prepare_run(args: argparse.Namespace):
         raise ParameterError(f"current = {args.current!r} A: accepted range is 0 to {limit} A (the MR limit)")
     controller = full_car_controller(args, params)
 
-    from . import native
-    from .engine import choose
+    from .. import native
+    from ..engine import choose
 
     # --engine: native by default where every strut's law has one (docs/native.md), else python.
     engine = choose(controller, getattr(args, "engine", None))
@@ -143,8 +141,8 @@ def prepare_run(args: argparse.Namespace):
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``regen-mj run --model full_car``."""
-    from . import cli_output
-    from .full_car import CORNERS
+    from . import output as cli_output
+    from ..full_car import CORNERS
 
     args, params, config, controller, runner = prepare_run(args)
     # --html / --mcap: the quarter car's sinks (the scene comes from the compiled model, the
@@ -181,8 +179,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_analytic(args: argparse.Namespace) -> int:
     """``regen-mj analytic --model full_car [--modes]``: the 7-DOF modes (theory and MuJoCo)."""
-    from . import cli_output
-    from .full_car import modes_report
+    from . import output as cli_output
+    from ..full_car import modes_report
 
     params = full_car_file(args)
     report = modes_report(params)

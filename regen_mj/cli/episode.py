@@ -6,7 +6,7 @@ regen-mj episode --task full_car/roll_bump --controller full-car-lqr --view   # 
 regen-mj episode --task quarter_car/bump --controller passive --steps 200 --json
 ```
 
-The controller and the vehicle are built as ``regen-mj run`` builds them (`regen_mj.cli_options.controller_of`,
+The controller and the vehicle are built as ``regen-mj run`` builds them (`regen_mj.cli.options.controller_of`,
 ``--vehicle``, ``--load``, ``--generator``; on a full-car task a quarter-car law runs once per axle
 and ``full-car-lqr`` drives the four struts, as in ``run --model full_car``), and the task gets
 that vehicle; the task is loaded with the action the
@@ -24,15 +24,15 @@ import sys
 import time
 from typing import Any
 
-from .errors import NotFoundError, ServiceError
-from .params import ParameterError
+from ..errors import NotFoundError, ServiceError
+from ..params import ParameterError
 
 HTML_SUFFIXES = (".html", ".htm")
 
 
 def add_parser(sub) -> None:
     """Add the ``episode`` command to the ``regen-mj`` sub-parsers."""
-    from . import cli_options
+    from . import options as cli_options
 
     p = sub.add_parser("episode", help="a dm-control task episode with a controller as the policy; "
                                        "its meshcat replay (--html FILE or --view)")
@@ -83,7 +83,7 @@ _TASK_OPTIONS = (("road_class", "--road-class", "road_class"), ("speed", "--spee
 
 def parse_task(text: str) -> tuple[str, str]:
     """("domain", "task") of ``DOMAIN/TASK``; NotFoundError (exit 2) listing the tasks otherwise."""
-    from .tasks import ALL_TASKS
+    from ..tasks import ALL_TASKS
 
     names = [f"{d}/{t}" for d, t in ALL_TASKS]
     domain, _, task = text.partition("/")
@@ -111,14 +111,14 @@ def _task_kwargs(args: argparse.Namespace, domain: str, task: str, factory, cont
         if not (ratio >= 1 and abs(ratio - round(ratio)) < 1e-9 * ratio):
             raise ParameterError(f"--control-dt {control_dt!r} s: accepted is a multiple of the physics "
                                  f"step {timestep:g} s")
-    from .tasks.quarter_car import DEFAULT_CONTROL_TIMESTEP  # both domains' default agent step
+    from ..tasks.quarter_car import DEFAULT_CONTROL_TIMESTEP  # both domains' default agent step
 
     step = control_dt if control_dt is not None else DEFAULT_CONTROL_TIMESTEP
     if args.steps is not None:
         kwargs["time_limit"] = args.steps * step
     elif args.duration is not None:
         kwargs["time_limit"] = args.duration
-    from .limits import check_rollout
+    from ..limits import check_rollout
 
     duration = kwargs.get("time_limit", accepted["time_limit"].default)
     _check_event_fits(args, f"{domain}/{task}", accepted, duration, kwargs.get("speed"))
@@ -154,13 +154,13 @@ def _check_event_fits(args: argparse.Namespace, name: str, accepted, duration: f
 
 def _controller(args: argparse.Namespace, domain: str):
     """(controller, vehicle keyword, vehicle) for ``domain``: built as ``run`` builds it."""
-    from . import cli_options
+    from . import options as cli_options
 
     names = cli_options.controller_names()
     if args.controller is not None and args.controller not in names and args.controller != cli_options.FULL_CAR_ONLY:
         raise NotFoundError("--controller", args.controller, [*names, f"{cli_options.FULL_CAR_ONLY} (full_car tasks)"])
     if domain == "full_car":
-        from . import full_car_cli
+        from . import full_car as full_car_cli
 
         if args.generator:
             raise ParameterError("--generator: accepted only on a quarter_car task (as run: not the full car)")
@@ -179,24 +179,24 @@ def _controller(args: argparse.Namespace, domain: str):
     return cli_options.controller_of(args, vehicle), "vehicle", vehicle
 
 
-def cmd_episode(args: argparse.Namespace) -> int:
-    from . import cli_output
+def cmd(args: argparse.Namespace) -> int:
+    from . import output as cli_output
 
     domain, task = parse_task(args.task)
-    from . import tasks
-    from .tasks import ControllerPolicy
+    from .. import tasks
+    from ..tasks import ControllerPolicy
 
     factory = getattr(tasks, domain).SUITE[task]  # the domain module's registry (regen_mj.tasks)
     control_dt = args.control_dt
     kwargs = _task_kwargs(args, domain, task, factory, control_dt)
     if args.html:
-        from .files import check_output_file
+        from ..files import check_output_file
 
         check_output_file(args.html, "--html", HTML_SUFFIXES, force=args.force)
     elif args.force:
         raise ParameterError("--force applies to --html (the only file episode writes)")
     if args.fps is not None:
-        from .viz.viewer import MAX_FPS
+        from ..viz.viewer import MAX_FPS
 
         if args.fps > MAX_FPS:
             raise ParameterError(f"--fps {args.fps!r}: accepted range is 0 < fps <= {MAX_FPS:g}")
@@ -206,7 +206,7 @@ def cmd_episode(args: argparse.Namespace) -> int:
     kwargs[vehicle_key] = vehicle
     kwargs["action"] = getattr(controller, "output", "current")
     env = tasks.load(domain, task, task_kwargs=kwargs)
-    from .episode import record_episode
+    from ..episode import record_episode
 
     # max_steps: a time limit of STEPS x dt may round to one step more in dm_control's division.
     recording = record_episode(env, ControllerPolicy(controller, env), max_steps=args.steps)
@@ -223,7 +223,7 @@ def cmd_episode(args: argparse.Namespace) -> int:
     if not args.view:
         print(cli_output.dumps(summary) if args.json else _text(summary))
         return 0
-    from .viz.viewer import serve
+    from ..viz.viewer import serve
 
     with serve(recording.replay(fps=args.fps).commands()) as server:
         if args.json:
@@ -237,7 +237,7 @@ def cmd_episode(args: argparse.Namespace) -> int:
 
 
 def _text(summary: dict[str, Any]) -> str:
-    from .cli_output import fmt
+    from .output import fmt
 
     drawn = ", ".join(f"{k} {summary[k]:.6g}" if isinstance(summary[k], float) else f"{k} {summary[k]}" for k in ("road_seed", "bump_start", "event_time") if k in summary)
     lines = [f"{summary['task']}, controller {summary['controller']}, seed {summary['seed']}"

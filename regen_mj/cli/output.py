@@ -1,7 +1,7 @@
 """What the ``regen-mj`` commands print and write: number formats, the metrics table, JSON,
 warnings on stderr, and a run's --html / --mcap outputs.
 
-Below `regen_mj.cli` and its sub-command modules, which import it; it imports none of them.
+Below the command modules of `regen_mj.cli`, which import it; it imports none of them.
 Units are printed beside every value (`ROWS`, `REPORT_UNITS`: SI).
 """
 
@@ -15,9 +15,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from . import interrupts
-from .params import ParameterError, VehicleParams
-from .serialize import jsonable
+from .. import interrupts
+from ..params import ParameterError, VehicleParams
+from ..serialize import jsonable
 
 
 def fmt(value: float) -> str:
@@ -70,7 +70,7 @@ def table(columns: list[tuple[str, dict[str, Any]]]) -> str:
 
 def warmup_note(config) -> str:
     """`` (the default warm-up, shortened to half the run)`` when that is what ran, else ''."""
-    from .rollout import DEFAULT_WARMUP
+    from ..rollout import DEFAULT_WARMUP
 
     if getattr(config, "warmup_is_default", False) and config.warmup < DEFAULT_WARMUP:
         return f" (the default {DEFAULT_WARMUP:g} s warm-up, shortened to half the {config.duration:g} s run)"
@@ -80,7 +80,7 @@ def warmup_note(config) -> str:
 def warn_regime(metrics: dict[str, Any], label: str = "", bump_stop: bool = False) -> None:
     """One ``regen-mj: warning:`` line on stderr per valid-regime fraction above 1 % (metrics.py);
     with ``bump_stop`` the stroke is not warned about (the stops are modelled)."""
-    from .metrics import regime_warnings
+    from ..metrics import regime_warnings
 
     for line in regime_warnings(metrics, label=label, bump_stop=bump_stop):
         print(f"regen-mj: warning: {line}", file=sys.stderr)
@@ -102,8 +102,8 @@ def run_with_outputs(args: argparse.Namespace, controller, config, vehicle: Vehi
     """`run` with the --html / --mcap sinks; paths are checked first, files appear only on success.
 
     ``runner(sink)`` runs the rollout (default: `regen_mj.rollout.run` of the quarter car; the
-    full car passes its own, regen_mj/full_car_cli.py); ``vehicle`` is any parameter dataclass."""
-    from .rollout import run
+    full car passes its own, regen_mj/cli/full_car.py); ``vehicle`` is any parameter dataclass."""
+    from ..rollout import run
 
     if runner is None:
         runner = lambda sink: run(controller, config, vehicle, record=False, sink=sink)  # noqa: E731
@@ -111,7 +111,7 @@ def run_with_outputs(args: argparse.Namespace, controller, config, vehicle: Vehi
     mcap = getattr(args, "mcap", None)
     if not html and not mcap:
         return runner(None)
-    from .files import check_output_file
+    from ..files import check_output_file
 
     force = getattr(args, "force", False)
     if html:
@@ -123,12 +123,12 @@ def run_with_outputs(args: argparse.Namespace, controller, config, vehicle: Vehi
     sinks = []
     replay = recorder = None
     if html:
-        from .viz.viewer import Replay
+        from ..viz.viewer import Replay
 
         replay = Replay()
         sinks.append(replay)
     if mcap:
-        from .mcaplog import McapRecorder
+        from ..mcaplog import McapRecorder
 
         recorder = McapRecorder(mcap, overwrite=force)
         sinks.append(recorder)
@@ -155,7 +155,7 @@ def run_with_outputs(args: argparse.Namespace, controller, config, vehicle: Vehi
             raise
         raise interrupt from None
     if replay is not None:
-        from .viz.viewer import write_html
+        from ..viz.viewer import write_html
 
         write_html(html, replay.commands(), title=f"regen-mj: {controller.describe()['controller']}",
                    overwrite=force)
@@ -194,3 +194,11 @@ def dumps(value: Any) -> str:
     """One JSON document; NaN (a metric with no value) is null, so the output is always valid
     JSON (a bare ``NaN`` token is not)."""
     return json.dumps(jsonable(value, nan_to_none=True), allow_nan=False)
+
+
+def out_dir(args: argparse.Namespace, text: str, *, command: str, marker) -> Path:
+    """The checked --out folder of a command that writes several files (regen_mj/files.py)."""
+    from ..files import check_output_dir
+
+    return check_output_dir(text, "--out", command=command, marker=marker,
+                            force=getattr(args, "force", False))

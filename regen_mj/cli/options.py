@@ -1,10 +1,10 @@
 """What the ``regen-mj`` commands share on the command line: option types, option groups, and
 reading the options into the vehicle, road, run settings and controller.
 
-Below `regen_mj.cli` and its sub-command modules (`regen_mj.full_car_cli`, `regen_mj.episode_cli`,
-`regen_mj.sweep`, `regen_mj.generator.cli`), which all import it; it imports none of them, so
-the commands never import each other's helpers. Options carry SI units in their help ([m/s],
-[s], [N s/m], [A]). Printing and writing results is `regen_mj.cli_output`.
+Below the command modules of `regen_mj.cli` (and `regen_mj.cli.full_car`, `regen_mj.sweep`), which
+all import it; it imports none of them, so the commands never import each other's helpers. Options
+carry SI units in their help ([m/s], [s], [N s/m], [A]). Printing and writing results is
+`regen_mj.cli.output`.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ import math
 import os
 import sys
 
-from .errors import NotFoundError
-from .params import ParameterError, VehicleParams, default_vehicle, load_vehicle
-from .validate import MAX_SEED
+from ..errors import NotFoundError
+from ..params import ParameterError, VehicleParams, default_vehicle, load_vehicle
+from ..validate import MAX_SEED
 
 
 def _number(*, strict: bool):
@@ -85,7 +85,7 @@ def add_vehicle(p: argparse.ArgumentParser) -> None:
 
 
 def add_mr_model(p: argparse.ArgumentParser) -> None:
-    from .params import MR_MODELS
+    from ..params import MR_MODELS
 
     p.add_argument("--mr-model", choices=MR_MODELS, default=None,
                    help="MR damper law: bingham (the paper's) or bouc-wen (hysteretic; its shape from "
@@ -125,12 +125,12 @@ def add_run(p: argparse.ArgumentParser) -> None:
 
 
 def controller_names() -> list[str]:
-    from .control import controller_names
+    from ..control import controller_names
 
     return controller_names()
 
 
-FULL_CAR_ONLY = "full-car-lqr"  # not an entry point: it needs the whole car (regen_mj/full_car_cli.py)
+FULL_CAR_ONLY = "full-car-lqr"  # not an entry point: it needs the whole car (regen_mj/cli/full_car.py)
 
 
 # Per-law options of `run`: flag -> the controller keyword it sets (see docs/control.md).
@@ -163,12 +163,12 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
         p.add_argument(flag, dest=dest, type=kind, default=None, help=text)
     p.add_argument("--active", action="store_true",
                    help="apply the law's desired force with an ideal actuator (no ELEMRD, no clipping)")
-    from .sensors import add_sensor_options
+    from ..sensors import add_sensor_options
 
     add_sensor_options(p)
 
 
-# -- the full car's run options (regen_mj/full_car_cli.py runs them) -------------------------
+# -- the full car's run options (regen_mj/cli/full_car.py runs them) -------------------------
 MODELS = ("quarter_car", "full_car")
 
 
@@ -222,7 +222,7 @@ def vehicle_file(args: argparse.Namespace) -> VehicleParams:
     """--vehicle (a shipped name or a file), else the default vehicle; a car whose static loads,
     deflections or modes are not finite numbers > 0 is refused (`regen_mj.stability.check_car`):
     what every quarter-car command reads."""
-    from .stability import check_vehicle
+    from ..stability import check_vehicle
 
     vehicle = load_vehicle(args.vehicle) if getattr(args, "vehicle", None) else default_vehicle()
     check_vehicle(vehicle)
@@ -233,9 +233,9 @@ def vehicle_of(args: argparse.Namespace) -> VehicleParams:
     vehicle = vehicle_file(args)
     elemrd = elemrd_for_load(args, vehicle, "matched")
     if getattr(args, "generator", None):
-        from .files import check_input_file
-        from .generator.tables import load_generator
-        from .presets import resolve
+        from ..files import check_input_file
+        from ..generator.tables import load_generator
+        from ..presets import resolve
 
         check_input_file(resolve("generator", args.generator), "--generator")
         elemrd = dataclasses.replace(elemrd, generator=load_generator(args.generator))
@@ -244,12 +244,12 @@ def vehicle_of(args: argparse.Namespace) -> VehicleParams:
 
 def elemrd_for_load(args: argparse.Namespace, vehicle: VehicleParams, default: str):
     """The ELEMRD with --load applied; without --load, the file's load_resistance, else ``default``."""
-    from .params import elemrd_params_for_load
+    from ..params import elemrd_params_for_load
 
     if args.load is not None:
         return elemrd_params_for_load(args.load, vehicle.elemrd)
     if args.vehicle:  # already read and validated by load_vehicle
-        from .params import vehicle_table
+        from ..params import vehicle_table
 
         table = vehicle_table(args.vehicle).get("elemrd", {})  # with its base vehicle's keys
         if "load_resistance" in table:
@@ -258,7 +258,7 @@ def elemrd_for_load(args: argparse.Namespace, vehicle: VehicleParams, default: s
 
 
 def road_spec(args: argparse.Namespace):
-    from .road import RoadSpec
+    from ..road import RoadSpec
 
     return RoadSpec(
         road_class=args.road_class,
@@ -269,15 +269,15 @@ def road_spec(args: argparse.Namespace):
 
 
 def run_config(args: argparse.Namespace, vehicle: VehicleParams):
-    from .model import check_timestep
-    from .rollout import RunConfig
+    from ..model import check_timestep
+    from ..rollout import RunConfig
 
     config = RunConfig(
         speed=args.speed, duration=args.duration, dt=args.dt, warmup=args.warmup, seed=args.seed,
         road=road_spec(args),
     )
     check_timestep(config.dt, vehicle)
-    from .limits import check_rollout
+    from ..limits import check_rollout
 
     check_rollout(config.duration, config.dt, nsim=max(len(getattr(args, "currents", None) or [1]), 1),
                   speed=config.speed)
@@ -301,7 +301,7 @@ def controller_of(args: argparse.Namespace, vehicle: VehicleParams):
     import inspect
     from importlib import metadata
 
-    from .control import ENTRY_POINT_GROUP, make_controller
+    from ..control import ENTRY_POINT_GROUP, make_controller
 
     name, params = args.controller, {}
     if args.weights:
@@ -350,7 +350,7 @@ def controller_of(args: argparse.Namespace, vehicle: VehicleParams):
             f"it takes {', '.join(takes) or 'no options'}")
     controller = make_controller(name, **params)
     refuse_unused_elemrd(args, controller)
-    from .sensors import apply_sensor_options
+    from ..sensors import apply_sensor_options
 
     return apply_sensor_options(args, controller)
 
@@ -372,13 +372,13 @@ def refuse_unused_elemrd(args: argparse.Namespace, controller=None) -> None:
     for flag in ("load", "generator", "mr_model"):
         if getattr(args, flag, None) is not None:
             if flag == "load":  # a bad value is reported as such first
-                from .params import elemrd_params_for_load
+                from ..params import elemrd_params_for_load
 
                 elemrd_params_for_load(args.load)
             raise ParameterError(f"--{flag.replace('_', '-')} applies to controllers that drive the ELEMRD; {name!r} "
                                  "applies an ideal force (no ELEMRD, no generator)")
     vehicle = getattr(args, "vehicle", None)
-    from .presets import is_name
+    from ..presets import is_name
 
     if vehicle and not is_name(vehicle) and "elemrd" in vehicle_tables(vehicle):
         raise ParameterError(f"--vehicle {vehicle!r} sets [elemrd], which {name!r} does not use (an "
@@ -386,7 +386,7 @@ def refuse_unused_elemrd(args: argparse.Namespace, controller=None) -> None:
 
 
 def vehicle_tables(path: str) -> dict:
-    from .params import read_toml
+    from ..params import read_toml
 
     return read_toml(path)
 
@@ -407,8 +407,8 @@ def add_force(p: argparse.ArgumentParser) -> None:
 def native_runner(args: argparse.Namespace, controller, config, vehicle: VehicleParams):
     """The native runner ``sink -> Rollout`` for --engine native (or by default where the
     controller has a native law), None for the numpy engine."""
-    from . import native
-    from .engine import choose
+    from .. import native
+    from ..engine import choose
 
     # The one choice of regen_mj.engine: the plugin for every controller of the coil current (its
     # law inside it, or Python writing ctrl); --engine native with an ideal force law is refused
