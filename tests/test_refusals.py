@@ -213,13 +213,13 @@ def test_every_dask_loss_is_a_service_error(name, lost):
     """Catches one of Dask's reports of a lost scheduler or connection escaping as a traceback:
     each becomes the one-line ServiceError (exit 5); a task's own error is not taken for one."""
     from regen_mj.errors import ServiceError
-    from regen_mj.sweep import _lost_cluster
+    from regen_mj.sweep import lost_cluster
 
     error = type(name, (Exception,), {})("in <TCP ConnectionPool>:\n  ConnectionResetError")
-    result = _lost_cluster(error)
+    result = lost_cluster(error)
     if not lost:
         assert result is None
         return
     assert isinstance(result, ServiceError) and result.exit_status == 5
     assert "\n" not in str(result) and "run again to resume" in str(result)
-    assert _lost_cluster(OSError("Connection refused")) is not None
+    assert lost_cluster(OSError("Connection refused")) is not None

@@ -1,4 +1,4 @@
-"""`regen-mj sweep` (regen_mj/sweep.py) and ``--dask`` (regen_mj/distributed.py): a sweep row is
+"""`regen-mj sweep` (regen_mj/sweep/) and ``--dask`` (regen_mj/distributed.py): a sweep row is
 `run --json` bit for bit, an interrupted sweep resumes without loss or repeat, the Dask path
 (sweep, tune, generator FEM) gives the local bits, a killed worker loses nothing, and bad specs,
 addresses and mismatched workers are refused with one line.
@@ -520,7 +520,7 @@ def test_road_class_is_shown_as_read_and_distinct_files_stay_distinct(tmp_path):
     spec = load_spec(_spec(tmp_path, "[options]\nduration = 0.4\n[grid]\nseed = [0, 1]\n"
                                      "[[runs]]\nroad-class = \"c\"\n[[runs]]\nroad-class = \"D\"\n"))
     assert [c["road_class"] for c in sweep_module.plan(spec).columns] == ["C", "C", "D", "D"]
-    digest = sweep_module._file_digest
+    digest = sweep_module.file_digest
     assert digest("vehicle", str(tmp_path / "a" / "car.toml")) != digest("vehicle", str(tmp_path / "b" / "car.toml"))
     assert digest("vehicle", "default") == digest("vehicle", str(sweep_module.Path(
         __import__("regen_mj.presets", fromlist=["packaged"]).packaged("vehicle", "default"))))

@@ -1,4 +1,4 @@
-"""``regen-mj sweep``: a grid or list of runs from a TOML spec (the work is regen_mj/sweep.py, docs/sweep.md).
+"""``regen-mj sweep``: a grid or list of runs from a TOML spec (the work is regen_mj/sweep/, docs/sweep.md).
 
 The parser imports neither numpy nor Dask; they load when the command runs.
 """
