@@ -148,8 +148,10 @@ def test_the_task_factories_check_as_load_does(no_build):
             factory(time_limit=1e9)
         with pytest.raises(ParameterError, match=re.escape("n_sub_steps'] = 0")):
             factory(environment_kwargs={"n_sub_steps": 0})
-    config = quarter_car._episode_config(1e9, 20.0, DT, None, None)  # a RunConfig built by hand
-    with pytest.raises(ParameterError, match="simulation-steps"):
+    # A RunConfig built by hand that RunConfig itself takes (2e9 steps, below MAX_SIM_STEPS) but whose
+    # road would not fit in memory: the task class refuses it.
+    config = quarter_car._episode_config(1e6, 20.0, DT, None, None)
+    with pytest.raises(ParameterError, match="GiB of memory"):
         quarter_car.Ride(config, quarter_car.default_vehicle())
 
 
@@ -231,3 +233,13 @@ def test_adapter_arguments():
     with pytest.raises(ParameterError, match="environment physics NoneType"):
         tasks.ControllerPolicy(make_controller("skyhook"), "env")
     assert tasks.run_episode(env, lambda time_step: np.zeros(1), max_steps=np.int64(2)).action.shape == (2, 1)
+
+
+def test_bump_height_is_bounded_by_the_wheel():
+    """Catches a bump taller than the wheel (the tire is a point contact) running on: height 1e9 m
+    ended the episode with the body 13.6 km up, 2 m with it 39 m up (adversarial round)."""
+    for height in (2.0, 1e9):
+        with pytest.raises(ParameterError, match=re.escape(f"height = {height!r} m: accepted range is above 0 to "
+                                                           "the wheel radius, 0.3 m")):
+            tasks.load("quarter_car", "bump", {"height": height, "random": 0})
+    tasks.load("quarter_car", "bump", {"height": 0.1, "random": 0})

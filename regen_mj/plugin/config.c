@@ -83,7 +83,7 @@ int read_number(const mjModel* m, int instance, const char* key, double fallback
   const ConfigBound* b = bound_of(key);
   if (!v) {
     if (required) {
-      mju_warning("regen_mj.elemrd: config key '%s' is required", key);
+      mju_warning("regen_mj.%s: config key '%s' is required", b ? b->plugin : "elemrd", key);
       return -1;
     }
     *out = fallback;

@@ -660,8 +660,14 @@ def _episode_config(time_limit: float, speed: float, timestep: float, road: Road
         raise ParameterError(f"road = {road!r}: accepted is None or a regen_mj.road.RoadSpec")
     if road_spacing is not None:
         arguments.positive(road_spacing, "road_spacing", "m")
-    return RunConfig(speed=float(speed), duration=float(time_limit), dt=float(timestep), warmup=0.0,
-                     road=road if road is not None else RoadSpec(), road_spacing=road_spacing)
+    try:
+        return RunConfig(speed=float(speed), duration=float(time_limit), dt=float(timestep), warmup=0.0,
+                         road=road if road is not None else RoadSpec(), road_spacing=road_spacing)
+    except ParameterError as exc:  # RunConfig's own bounds (steps, subnormals), under the task's names
+        text = str(exc)
+        for field, keyword in (("duration = ", "time_limit = "), ("dt = ", "timestep = ")):
+            text = text.replace(field, keyword)
+        raise ParameterError(text) from None
 
 
 def _environment_kwargs(environment_kwargs: Any, time_limit: float, timestep: float) -> dict[str, Any]:
@@ -739,6 +745,12 @@ def bump(time_limit: float = BUMP_TIME_LIMIT, random: Any = None, *, height: flo
     vehicle = _vehicle(vehicle)
     config = _episode_config(time_limit, speed, timestep, None, road_spacing)
     environment_kwargs = _checked_build(config, vehicle, action, engine, environment_kwargs)
+    radius = vehicle.car.wheel_radius
+    if arguments.is_real(height) and not height <= radius:
+        # The tire is a point contact: an obstacle taller than the wheel is outside what it models
+        # (a 2 m bump threw the body 39 m up, a 1e9 m one 13.6 km).
+        raise ParameterError(f"height = {height!r} m: accepted range is above 0 to the wheel radius, "
+                             f"{radius:g} m (QuarterCarParams.wheel_radius; the tire is a point contact)")
     task = Bump(config, height=height, length=length, start_range=start_range, random=random,
                 privileged=privileged, road_seed=road_seed, reward_weights=reward_weights,
                 scales=scales)
