@@ -169,6 +169,15 @@ def make_track_streams(config: RunConfig, params: FullCarParams, *, coherence: s
     if scenario not in SCENARIOS:
         raise NotFoundError("scenario", scenario, SCENARIOS)
     if scenario != "iso":
+        # The event must be inside the run, every wheel past it: a run that ended before it measured
+        # a car at rest and reported it with exit 0 (adversarial round, issue 22).
+        extent = BUMP_LENGTH if scenario == "roll-bump" else STEP_RAMP
+        passed = config.warmup + EVENT_DELAY + (extent + params.body.wheelbase) / config.speed
+        if config.duration <= passed:
+            raise ParameterError(
+                f"duration = {config.duration!r} s: the {scenario} scenario's rear wheels are past its event at "
+                f"t = {passed:.4g} s (warm-up {config.warmup:g} s + {EVENT_DELAY:g} s, then {extent:g} m and the "
+                f"{params.body.wheelbase:g} m wheelbase at {config.speed:g} m/s); accepted is a longer run")
         return _scenario_streams(scenario, config, params)
     rng = np.random.default_rng(config.seed if seed is None else seed)
     return generate_track_streams(config.road, road_length(config, params), config.profile_spacing, rng,

@@ -87,3 +87,15 @@ def test_cli_empty_output_and_closed_stdout_are_one_line(tmp_path, args, status,
                           stdout=subprocess.DEVNULL if status == 2 else None, stderr=subprocess.PIPE, text=True,
                           close_fds=True, **({} if status == 2 else {"preexec_fn": lambda: __import__("os").close(1)}))
     assert done.returncode == status and done.stderr.strip().splitlines() == [line], done.stderr
+
+
+@pytest.mark.parametrize("scenario", ["roll-bump", "pitch-step"])
+def test_a_scenario_run_must_contain_its_event(scenario):
+    """Catches a full-car scenario run that ends before its event (0.5 s after the warm-up, then the
+    rears one wheelbase later): it measured a car at rest (heave 6e-16) with exit 0."""
+    from regen_mj.full_car import FullCarParams
+    from regen_mj.full_car_rollout import make_track_streams
+
+    with pytest.raises(ParameterError, match=f"duration = 0.5 s: the {scenario} scenario's rear wheels are past"):
+        make_track_streams(RunConfig(duration=0.5), FullCarParams(), scenario=scenario)
+    make_track_streams(RunConfig(duration=2.0, warmup=0.5), FullCarParams(), scenario=scenario)

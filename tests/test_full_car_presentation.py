@@ -260,7 +260,8 @@ def test_cli_full_car_html_and_mcap(tmp_path, capsys):
     from regen_mj.cli import main
 
     html, mcap = tmp_path / "car.html", tmp_path / "car.mcap"
-    argv = ["run", "--model", "full_car", "--duration", "0.4", "--warmup", "0.1", "--scenario", "roll-bump",
+    # 0.8 s: the rears pass the bump at 0.74 s (a run ending before its event is refused)
+    argv = ["run", "--model", "full_car", "--duration", "0.8", "--warmup", "0.05", "--scenario", "roll-bump",
             "--controller", "skyhook", "--json"]
     assert main(argv + ["--html", str(html), "--mcap", str(mcap)]) == 0
     summary = json.loads(capsys.readouterr().out)
