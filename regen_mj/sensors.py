@@ -269,7 +269,18 @@ def sensor_spec(args) -> SensorSpec | None:
 def apply_sensor_options(args, controller: Controller) -> Controller:
     """``controller`` behind the sensors the --sensor-* options ask for (unchanged without them)."""
     spec = sensor_spec(args)
-    return controller if spec is None else Sensed(controller, spec)
+    if spec is None:
+        return controller
+    duration = getattr(args, "duration", None)
+    if isinstance(duration, (int, float)) and duration > 0:  # a controller that never gets a sample
+        if spec.latency >= duration:
+            raise ParameterError(f"--sensor-latency {spec.latency!r} s: accepted is less than the run's --duration "
+                                 f"({duration:g} s); the controller would never get a measurement")
+        if spec.sample_rate is not None and 1.0 / spec.sample_rate >= duration:
+            raise ParameterError(f"--sensor-rate {spec.sample_rate!r} Hz: its period {1.0 / spec.sample_rate:g} s is "
+                                 f"not shorter than the run's --duration ({duration:g} s); accepted is a rate above "
+                                 f"{1.0 / duration:g} Hz")
+    return Sensed(controller, spec)
 
 
 def refuse_native(controller: Controller) -> None:

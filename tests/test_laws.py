@@ -395,6 +395,9 @@ def test_new_laws_are_not_taken_for_linear_feedback():
     (["--controller", "lqr-preview", "--horizon", "3"], "horizon"),
     (["--controller", "skyhook", "--horizon", "0.1"], "does not take --horizon"),
     (["--model", "full_car", "--controller", "full-car-lqr", "--sensor-latency", "0.001"], "--sensor-*"),
+    # a controller that would never get a measurement in the 1 s run (ran as 0 A, exit 0)
+    (["--controller", "skyhook", "--sensor-latency", "1.5"], "--sensor-latency 1.5 s: accepted is less than"),
+    (["--controller", "skyhook", "--sensor-rate", "0.5"], "--sensor-rate 0.5 Hz: its period 2 s is not shorter"),
 ])
 def test_cli_refuses_what_cannot_run(argv, match, capsys):
     """Catches a python-only law or a sensor option silently run on the native engine (or falling
