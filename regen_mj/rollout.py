@@ -759,6 +759,8 @@ def simulate(
             # warns on NaN or > 1e10, which WarningWatch turns into an error); the block below
             # clamps the same way for the signals and metrics.
             command = controller(observation)
+            if start == 0 and j_step == 0:  # once: a user controller's output shape and type
+                _check_command(controller, command, ns)
             if plant is not None:  # the plugin's current law reads the command; the tire, the road
                 if corners.single:
                     ctrl[:, ie] = command
@@ -846,6 +848,18 @@ def simulate(
         results.update(energy.vehicle_accounts(chain, nc, nsim, u * (nsteps - first_metric_step) * dt))
     return Rollout(metrics=results, time=time, log=log, config=config,
                    controller=controller.describe(), seeds=seeds)
+
+
+def _check_command(controller: Controller, command: Any, ns: int) -> None:
+    """ParameterError unless ``command`` (a controller's first output) is ``ns`` real numbers: a
+    wrong shape, a string or None otherwise failed inside numpy (ValueError, UFuncTypeError)."""
+    array = np.asarray(command) if command is not None else None
+    if array is None or array.shape != (ns,) or not (np.issubdtype(array.dtype, np.number)
+                                                     and not np.issubdtype(array.dtype, np.complexfloating)):
+        what = getattr(controller, "name", type(controller).__name__)
+        got = "None" if array is None else f"shape {array.shape}, dtype {array.dtype}"
+        raise ParameterError(f"controller {what!r} returned {got}: accepted is one real number per strut, "
+                             f"shape ({ns},) (its output {controller.output!r})")
 
 
 def _simulate(

@@ -99,3 +99,28 @@ def test_a_scenario_run_must_contain_its_event(scenario):
     with pytest.raises(ParameterError, match=f"duration = 0.5 s: the {scenario} scenario's rear wheels are past"):
         make_track_streams(RunConfig(duration=0.5), FullCarParams(), scenario=scenario)
     make_track_streams(RunConfig(duration=2.0, warmup=0.5), FullCarParams(), scenario=scenario)
+
+
+@pytest.mark.parametrize("output", [lambda n: [0.1] * (n + 2), lambda n: [[0.1] * 3] * n, lambda n: "a",
+                                    lambda n: None])
+@pytest.mark.parametrize("engine", ["native", "python"])
+def test_a_user_controller_of_the_wrong_shape_is_refused(output, engine):
+    """Catches a user controller returning n + 2 values, an (n, 3) array, a string or None failing
+    inside numpy (ValueError, UFuncTypeError) on both loops."""
+    from regen_mj import run
+
+    class Bad:
+        output_kind = output
+
+        def __init__(self):
+            self.output = "current"
+            self.n = 0
+
+        def reset(self, nsim, dt):
+            self.n = nsim
+
+        def __call__(self, observation):
+            return Bad.output_kind(self.n)
+
+    with pytest.raises(ParameterError, match="returned .*accepted is one real number per strut, shape \\(1,\\)"):
+        run(Bad(), RunConfig(duration=0.5), engine=engine)
