@@ -111,12 +111,6 @@ def native_law(controller: Controller, nsim: int, dt: float) -> NativeLaw:
     return law
 
 
-def has_native_law(controller: Controller) -> bool:
-    """True if `native_law` accepts ``controller`` (it names a plugin law), or it is
-    `AxleControllers` of two such (the full car's per-axle laws). Resets and solves nothing."""
-    return native_name(controller) is not None
-
-
 def first_metric_step(config: RunConfig) -> int:
     """The first step the metrics count (as `regen_mj.rollout`: t >= warmup)."""
     return int(math.ceil(config.warmup / config.dt - 1e-9))

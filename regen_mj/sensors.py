@@ -281,10 +281,3 @@ def apply_sensor_options(args, controller: Controller) -> Controller:
                                  f"not shorter than the run's --duration ({duration:g} s); accepted is a rate above "
                                  f"{1.0 / duration:g} Hz")
     return Sensed(controller, spec)
-
-
-def refuse_native(controller: Controller) -> None:
-    """ParameterError for a sensed controller on the native engine (its plugin reads the exact state)."""
-    if isinstance(controller, Sensed):
-        raise ParameterError("--sensor-* options: the native engine's plugin law reads the exact state; "
-                             "accepted with --engine python")
